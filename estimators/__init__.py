@@ -1,0 +1,29 @@
+"""rigidbench estimators: a registry of closed-form 3-D rigid transform estimators.
+
+    import estimators
+    estimators.names()                       # ['arun-svd', 'dq', ...]
+    T = estimators.get("dq").estimate(model_points, measured_points)
+
+Every estimator returns the 4x4 transform T with measured ~ R model + t that minimises
+E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2, and raises InvalidInputError or DegenerateInputError
+instead of returning a wrong answer.
+"""
+
+# The built-in estimators register themselves on import.
+from . import arun_svd, dq, faugeras_hebert, horn_orthonormal, horn_quaternion  # noqa: F401
+from .errors import DegenerateInputError, InvalidInputError
+from .problem import Moments, Problem, validate
+from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "DegenerateInputError",
+    "Estimator",
+    "InvalidInputError",
+    "Moments",
+    "Problem",
+    "get",
+    "names",
+    "register",
+    "validate",
+]

@@ -1,0 +1,531 @@
+"""The conformance kit: small named invariants that every registered estimator must satisfy.
+
+Each `check_*` takes an `Estimator` and raises AssertionError (with a message saying what broke) when the
+invariant fails. Checks that depend on a declared capability run only on estimators that declare it; see
+`applicable_checks`. `run_checks` runs them all and reports pass/fail per check; the test suite
+parametrizes over (estimator, check) so `pytest -k check_name` selects one invariant everywhere.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DegenerateInputError, InvalidInputError
+from .geometry import apply, cost, random_rotations, rotation_error
+from .registry import Estimator
+
+Check = Callable[[Estimator], None]
+
+EXACT = 1e-10
+"""Rotation error (rad) and relative translation error allowed on noise-free, well-conditioned data."""
+
+SAME = 1e-12
+"""Relative difference allowed between answers that must agree to rounding (batch vs loop, permutations)."""
+
+CHECKS: list[Check] = []
+_REQUIREMENTS: dict[str, tuple[str, ...]] = {}
+_CAPABILITIES: dict[str, Callable[[Estimator], bool]] = {
+    "directions": lambda e: e.supports_directions,
+    "points-only": lambda e: not e.supports_directions,
+    "weights": lambda e: e.supports_weights,
+    "no-weights": lambda e: not e.supports_weights,
+    "joint-optimum": lambda e: e.supports_directions and e.joint_optimum,
+}
+
+
+def _check(*requires: str) -> Callable[[Check], Check]:
+    def decorator(check: Check) -> Check:
+        CHECKS.append(check)
+        _REQUIREMENTS[check.__name__] = requires
+        return check
+
+    return decorator
+
+
+def applicable_checks(estimator: Estimator) -> list[Check]:
+    """The checks whose required capabilities the estimator declares."""
+    return [c for c in CHECKS if all(_CAPABILITIES[r](estimator) for r in _REQUIREMENTS[c.__name__])]
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    check: str
+    passed: bool
+    detail: str = ""
+
+
+def run_checks(estimator: Estimator) -> list[CheckResult]:
+    """Run every applicable check; an unexpected exception counts as a failure, with its message."""
+    results = []
+    for check in applicable_checks(estimator):
+        try:
+            check(estimator)
+        except Exception as error:
+            results.append(CheckResult(check.__name__, False, f"{type(error).__name__}: {error}"))
+        else:
+            results.append(CheckResult(check.__name__, True))
+    return results
+
+
+# --- scenes ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Scene:
+    inputs: dict
+    T: np.ndarray  # the true transform
+
+    @property
+    def scale(self) -> float:
+        return float(np.ptp(self.inputs["model_points"], axis=-2).max())
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _scene(
+    seed: int,
+    n_points: int = 12,
+    n_directions: int = 0,
+    noise: float = 0.0,
+    batch: tuple[int, ...] = (),
+    extent: float = 2.0,
+    weights: bool = False,
+) -> _Scene:
+    """A random problem: points in a box of size `extent`, a random rotation and translation, Gaussian noise."""
+    rng = np.random.default_rng(seed)
+    model = rng.uniform(-extent / 2, extent / 2, (*batch, n_points, 3))
+    T = np.zeros((*batch, 4, 4))
+    T[..., :3, :3] = random_rotations(rng, batch)
+    T[..., :3, 3] = rng.uniform(-extent, extent, (*batch, 3))
+    T[..., 3, 3] = 1
+    inputs = {"model_points": model, "measured_points": apply(T, model) + noise * rng.standard_normal(model.shape)}
+    if weights:
+        inputs["point_weights"] = rng.uniform(0.2, 3.0, (*batch, n_points))
+    if n_directions:
+        directions = _unit(rng.standard_normal((*batch, n_directions, 3)))
+        rotated = directions @ np.swapaxes(T[..., :3, :3], -1, -2)
+        inputs["model_directions"] = directions
+        inputs["measured_directions"] = _unit(rotated + noise * rng.standard_normal(rotated.shape))
+        if weights:
+            inputs["direction_weights"] = rng.uniform(0.2, 3.0, (*batch, n_directions))
+    return _Scene(inputs, T)
+
+
+def _collinear_scene(seed: int, n_directions: int = 0) -> _Scene:
+    """Noise-free points on one line, plus optional directions (none of them along the line)."""
+    rng = np.random.default_rng(seed)
+    line = rng.uniform(-1, 1, (8, 1)) * np.array([1.0, 2.0, -0.5]) + np.array([0.3, -0.2, 0.1])
+    T = _scene(seed).T
+    inputs = {"model_points": line, "measured_points": apply(T, line)}
+    if n_directions:
+        directions = _unit(rng.standard_normal((n_directions, 3)))
+        inputs["model_directions"] = directions
+        inputs["measured_directions"] = directions @ T[:3, :3].T
+    return _Scene(inputs, T)
+
+
+# --- assertions -----------------------------------------------------------------------------------------
+
+
+def _assert_transform_close(T: np.ndarray, expected: np.ndarray, scale: float, tolerance: float, what: str):
+    rotation = float(np.max(rotation_error(T[..., :3, :3], expected[..., :3, :3])))
+    translation = float(np.max(np.abs(T[..., :3, 3] - expected[..., :3, 3]))) / max(scale, 1.0)
+    assert rotation <= tolerance and translation <= tolerance, (
+        f"{what}: rotation differs by {rotation:.3g} rad and translation by {translation:.3g} "
+        f"(relative to the data's extent); allowed {tolerance:g}"
+    )
+
+
+def _assert_raises(error: type[Exception], mentions: str, estimator: Estimator, **inputs) -> None:
+    try:
+        estimator.estimate(**inputs)
+    except error as raised:
+        assert mentions in str(raised), (
+            f"{error.__name__} was raised but its message {str(raised)!r} does not mention {mentions!r}"
+        )
+        return
+    except Exception as raised:
+        raise AssertionError(f"expected {error.__name__}, got {type(raised).__name__}: {raised}") from None
+    raise AssertionError(f"expected {error.__name__} (mentioning {mentions!r}); a transform was returned instead")
+
+
+# --- the checks -----------------------------------------------------------------------------------------
+
+
+@_check()
+def check_returns_homogeneous_transform(estimator: Estimator) -> None:
+    # The result is one finite 4x4 matrix with bottom row [0, 0, 0, 1].
+    T = estimator.estimate(**_scene(1, noise=0.05).inputs)
+    assert T.shape == (4, 4), f"expected shape (4, 4), got {T.shape}"
+    assert np.isfinite(T).all(), "the transform has non-finite entries"
+    assert np.array_equal(T[3], [0, 0, 0, 1]), f"bottom row is {T[3]}, not [0, 0, 0, 1]"
+
+
+@_check()
+def check_proper_rotation(estimator: Estimator) -> None:
+    # R is orthonormal with det +1, also under heavy noise and for a mirrored point set.
+    scenes = [_scene(seed, n_points=n, noise=noise).inputs for seed, noise, n in ((2, 0.05, 12), (3, 2.0, 4))]
+    mirrored = _scene(4, noise=0.01).inputs
+    scenes.append(dict(mirrored, measured_points=mirrored["model_points"] * [1.0, 1.0, -1.0]))
+    for i, inputs in enumerate(scenes):
+        R = estimator.estimate(**inputs)[:3, :3]
+        orthonormality = np.abs(R.T @ R - np.eye(3)).max()
+        assert orthonormality <= 1e-12, f"scene {i}: R^T R differs from I by {orthonormality:.3g}"
+        assert np.linalg.det(R) > 0, f"scene {i}: det R = {np.linalg.det(R):.6f}, a reflection, not a rotation"
+
+
+@_check()
+def check_exact_on_noise_free_points(estimator: Estimator) -> None:
+    # Noise-free point pairs give back the true transform.
+    for seed, n in ((5, 3), (6, 12), (7, 200)):
+        scene = _scene(seed, n_points=n)
+        _assert_transform_close(estimator.estimate(**scene.inputs), scene.T, scene.scale, EXACT, f"N = {n}")
+
+
+@_check("weights")
+def check_exact_on_noise_free_weighted_points(estimator: Estimator) -> None:
+    # Weights do not move the answer when the data fit exactly.
+    scene = _scene(8, weights=True)
+    _assert_transform_close(estimator.estimate(**scene.inputs), scene.T, scene.scale, EXACT, "weighted points")
+
+
+def _assert_no_better_transform(estimator: Estimator, scene: _Scene, what: str) -> None:
+    T = estimator.estimate(**scene.inputs)
+    best = cost(T, **scene.inputs)
+    rng = np.random.default_rng(9)
+    for step in (1e-6, 1e-4, 1e-2, 1.0):
+        for _ in range(25):
+            delta = random_rotations(rng) if step == 1.0 else _small_rotation(rng, step)
+            other = T.copy()
+            other[:3, :3] = delta @ T[:3, :3]
+            other[:3, 3] = T[:3, 3] + step * scene.scale * rng.standard_normal(3)
+            assert cost(other, **scene.inputs) >= best * (1 - 1e-12), (
+                f"{what}: a transform perturbed by {step:g} has cost {cost(other, **scene.inputs):.12g} "
+                f"< {best:.12g} at the returned one"
+            )
+    true_cost = cost(scene.T, **scene.inputs)
+    assert best <= true_cost * (1 + 1e-12), f"{what}: the true transform has lower cost than the returned one"
+
+
+def _small_rotation(rng: np.random.Generator, angle: float) -> np.ndarray:
+    from .geometry import rotation_about
+
+    return rotation_about(rng.standard_normal(3), angle * rng.uniform(0.5, 1.0))
+
+
+@_check()
+def check_minimises_point_cost(estimator: Estimator) -> None:
+    # No nearby or random transform has a lower point cost E than the one returned.
+    _assert_no_better_transform(estimator, _scene(10, n_points=15, noise=0.1), "points only")
+
+
+@_check("weights")
+def check_minimises_weighted_point_cost(estimator: Estimator) -> None:
+    # With weights, the returned transform still minimises the weighted E.
+    _assert_no_better_transform(estimator, _scene(11, noise=0.1, weights=True), "weighted points")
+
+
+@_check("joint-optimum")
+def check_minimises_joint_cost(estimator: Estimator) -> None:
+    # With points and directions mixed, the returned transform minimises the joint E.
+    scene = _scene(12, n_points=6, n_directions=5, noise=0.1, weights=True)
+    _assert_no_better_transform(estimator, scene, "points and directions")
+
+
+@_check("directions")
+def check_exact_on_noise_free_mixed_features(estimator: Estimator) -> None:
+    # Noise-free points and directions together give back the true transform.
+    scene = _scene(13, n_points=5, n_directions=4)
+    _assert_transform_close(estimator.estimate(**scene.inputs), scene.T, scene.scale, EXACT, "mixed features")
+
+
+@_check("directions")
+def check_uses_directions(estimator: Estimator) -> None:
+    # Directions fix the rotation about a line of collinear points, and change the answer on noisy data.
+    scene = _collinear_scene(14, n_directions=2)
+    _assert_transform_close(estimator.estimate(**scene.inputs), scene.T, scene.scale, EXACT, "collinear + directions")
+    noisy = _scene(15, n_points=6, n_directions=4, noise=0.2).inputs
+    points_only = {k: v for k, v in noisy.items() if "direction" not in k}
+    change = rotation_error(estimator.estimate(**noisy)[:3, :3], estimator.estimate(**points_only)[:3, :3])
+    assert change > 1e-6, "adding noisy directions did not change the estimate: are they ignored?"
+
+
+@_check()
+def check_invariant_to_order(estimator: Estimator) -> None:
+    # Permuting the correspondences (and their weights) does not change the answer.
+    scene = _scene(
+        16,
+        n_points=20,
+        n_directions=4 if estimator.supports_directions else 0,
+        noise=0.1,
+        weights=estimator.supports_weights,
+    )
+    rng = np.random.default_rng(16)
+    points, directions = rng.permutation(20), rng.permutation(4)
+    permuted = {k: v[directions] if "direction" in k else v[points] for k, v in scene.inputs.items()}
+    _assert_transform_close(
+        estimator.estimate(**permuted),
+        estimator.estimate(**scene.inputs),
+        scene.scale,
+        SAME,
+        "permuted correspondences",
+    )
+
+
+@_check()
+def check_batch_equals_loop(estimator: Estimator) -> None:
+    # A batch of shape (2, 3) gives what six separate calls give, and a shared model broadcasts.
+    scene = _scene(17, batch=(2, 3), noise=0.1, n_directions=3 if estimator.supports_directions else 0)
+    batched = estimator.estimate(**scene.inputs)
+    assert batched.shape == (2, 3, 4, 4), f"expected shape (2, 3, 4, 4), got {batched.shape}"
+    for index in np.ndindex(2, 3):
+        single = estimator.estimate(**{k: v[index] for k, v in scene.inputs.items()})
+        _assert_transform_close(batched[index], single, scene.scale, SAME, f"problem {index}")
+    shared = _scene(18, noise=0.0)
+    measured = apply(_scene(19, batch=(4,)).T, shared.inputs["model_points"])
+    broadcast = estimator.estimate(shared.inputs["model_points"], measured)
+    for i in range(4):
+        single = estimator.estimate(shared.inputs["model_points"], measured[i])
+        _assert_transform_close(broadcast[i], single, shared.scale, SAME, f"broadcast model, problem {i}")
+
+
+@_check("weights")
+def check_zero_weight_drops_pair(estimator: Estimator) -> None:
+    # A pair with weight zero has no influence: the answer equals that without the pair.
+    scene = _scene(20, noise=0.1, weights=True)
+    inputs = dict(scene.inputs)
+    inputs["point_weights"] = inputs["point_weights"].copy()
+    inputs["point_weights"][3] = 0.0
+    inputs["measured_points"] = inputs["measured_points"].copy()
+    inputs["measured_points"][3] += 100.0  # an outlier that must be ignored
+    kept = np.arange(12) != 3
+    dropped = {k: v[kept] for k, v in inputs.items()}
+    _assert_transform_close(
+        estimator.estimate(**inputs), estimator.estimate(**dropped), scene.scale, SAME, "zero weight vs dropped pair"
+    )
+
+
+@_check("weights")
+def check_integer_weight_duplicates_pair(estimator: Estimator) -> None:
+    # Weight k on a pair equals k copies of it with weight one.
+    scene = _scene(21, noise=0.1)
+    counts = np.array([1, 3, 1, 2, 1, 1, 4, 1, 1, 1, 2, 1])
+    weighted = dict(scene.inputs, point_weights=counts.astype(float))
+    repeated = {k: np.repeat(v, counts, axis=0) for k, v in scene.inputs.items()}
+    _assert_transform_close(
+        estimator.estimate(**weighted),
+        estimator.estimate(**repeated),
+        scene.scale,
+        SAME,
+        "integer weights vs duplicated pairs",
+    )
+
+
+@_check()
+def check_far_from_origin(estimator: Estimator) -> None:
+    # Shifting both clouds by 1e6 (georeferenced data, mm noise over 10 m) keeps the centred problem's accuracy.
+    scene = _scene(22, n_points=50, noise=1e-3, extent=10.0)
+    model, measured = scene.inputs["model_points"], scene.inputs["measured_points"]
+    near = estimator.estimate(model, measured)
+    model_offset, measured_offset = np.array([4.2e6, -1.3e6, 2.5e5]), np.array([4.2e6 + 12.0, -1.3e6 - 7.0, 2.5e5])
+    far = estimator.estimate(model + model_offset, measured + measured_offset)
+    # Compare the maps where the data are: t depends on the origin, the images of the model points do not.
+    rotation = float(rotation_error(far[:3, :3], near[:3, :3]))
+    moved = np.abs(apply(far, model + model_offset) - measured_offset - apply(near, model)).max() / scene.scale
+    assert rotation <= 1e-9 and moved <= 1e-9, (
+        f"offset by 1e6: rotation differs by {rotation:.3g} rad and the mapped model points by {moved:.3g} "
+        f"of the extent; allowed 1e-9"
+    )
+
+
+@_check()
+def check_does_not_modify_inputs(estimator: Estimator) -> None:
+    # The caller's arrays are left untouched.
+    scene = _scene(
+        23, noise=0.1, weights=estimator.supports_weights, n_directions=3 if estimator.supports_directions else 0
+    )
+    copies = {k: v.copy() for k, v in scene.inputs.items()}
+    estimator.estimate(**scene.inputs)
+    for key, original in copies.items():
+        assert np.array_equal(original, scene.inputs[key]), f"estimate() modified {key}"
+
+
+@_check()
+def check_accepts_array_likes(estimator: Estimator) -> None:
+    # Nested lists and float32 arrays work like float64 arrays.
+    scene = _scene(24, noise=0.1)
+    expected = estimator.estimate(**scene.inputs)
+    as_lists = estimator.estimate(scene.inputs["model_points"].tolist(), scene.inputs["measured_points"].tolist())
+    _assert_transform_close(as_lists, expected, scene.scale, SAME, "nested lists")
+    as_float32 = estimator.estimate(*(scene.inputs[k].astype(np.float32) for k in ("model_points", "measured_points")))
+    _assert_transform_close(as_float32, expected, scene.scale, 1e-5, "float32 input")
+
+
+@_check()
+def check_rejects_nan(estimator: Estimator) -> None:
+    # A NaN coordinate is an InvalidInputError naming the array, not a NaN transform.
+    inputs = dict(_scene(25).inputs)
+    inputs["measured_points"] = inputs["measured_points"].copy()
+    inputs["measured_points"][4, 1] = np.nan
+    _assert_raises(InvalidInputError, "measured_points", estimator, **inputs)
+
+
+@_check()
+def check_rejects_infinite(estimator: Estimator) -> None:
+    # An infinite coordinate is an InvalidInputError naming the array.
+    inputs = dict(_scene(26).inputs)
+    inputs["model_points"] = inputs["model_points"].copy()
+    inputs["model_points"][0, 2] = np.inf
+    _assert_raises(InvalidInputError, "model_points", estimator, **inputs)
+
+
+@_check()
+def check_rejects_mismatched_counts(estimator: Estimator) -> None:
+    # Model and measured point counts must match.
+    inputs = _scene(27).inputs
+    _assert_raises(
+        InvalidInputError,
+        "pair up",
+        estimator,
+        model_points=inputs["model_points"],
+        measured_points=inputs["measured_points"][:-1],
+    )
+
+
+@_check()
+def check_rejects_wrong_shape(estimator: Estimator) -> None:
+    # Points must be (..., N, 3): 2-D points and flat arrays are rejected.
+    inputs = _scene(28).inputs
+    _assert_raises(
+        InvalidInputError,
+        "shape",
+        estimator,
+        model_points=inputs["model_points"][:, :2],
+        measured_points=inputs["measured_points"][:, :2],
+    )
+    _assert_raises(
+        InvalidInputError,
+        "shape",
+        estimator,
+        model_points=inputs["model_points"].ravel(),
+        measured_points=inputs["measured_points"].ravel(),
+    )
+
+
+@_check()
+def check_rejects_unbroadcastable_batch(estimator: Estimator) -> None:
+    # Batch dimensions that do not broadcast are an error, not a silent reshape.
+    a, b = _scene(29, batch=(2,)).inputs, _scene(30, batch=(3,)).inputs
+    _assert_raises(
+        InvalidInputError, "broadcast", estimator, model_points=a["model_points"], measured_points=b["measured_points"]
+    )
+
+
+@_check("weights")
+def check_rejects_negative_weight(estimator: Estimator) -> None:
+    # A negative weight is an InvalidInputError.
+    inputs = dict(_scene(31).inputs, point_weights=np.r_[np.ones(11), -1.0])
+    _assert_raises(InvalidInputError, "negative", estimator, **inputs)
+
+
+@_check()
+def check_rejects_all_zero_weights(estimator: Estimator) -> None:
+    # All-zero weights leave nothing to fit: InvalidInputError.
+    inputs = dict(_scene(32).inputs, point_weights=np.zeros(12))
+    _assert_raises(InvalidInputError, "all zero", estimator, **inputs)
+
+
+@_check()
+def check_rejects_wrong_weight_shape(estimator: Estimator) -> None:
+    # One weight per pair: a weight vector of the wrong length is rejected.
+    inputs = dict(_scene(33).inputs, point_weights=np.ones(11))
+    _assert_raises(InvalidInputError, "point_weights", estimator, **inputs)
+
+
+@_check("no-weights")
+def check_rejects_unequal_weights(estimator: Estimator) -> None:
+    # An estimator that cannot weight pairs refuses unequal weights instead of ignoring them.
+    inputs = dict(_scene(34).inputs, point_weights=np.linspace(1, 2, 12))
+    _assert_raises(InvalidInputError, "weights", estimator, **inputs)
+
+
+@_check("points-only")
+def check_rejects_directions(estimator: Estimator) -> None:
+    # A points-only estimator refuses direction features instead of ignoring them.
+    inputs = _scene(35, n_directions=3).inputs
+    _assert_raises(InvalidInputError, "direction", estimator, **inputs)
+
+
+@_check("directions")
+def check_rejects_non_unit_direction(estimator: Estimator) -> None:
+    # Directions must be unit vectors; a scaled one is rejected rather than renormalised silently.
+    inputs = dict(_scene(36, n_directions=3).inputs)
+    inputs["measured_directions"] = inputs["measured_directions"] * np.array([[1.0], [1.1], [1.0]])
+    _assert_raises(InvalidInputError, "unit", estimator, **inputs)
+
+
+@_check("directions")
+def check_rejects_unpaired_directions(estimator: Estimator) -> None:
+    # Model directions without measured ones (or counts that differ) are rejected.
+    inputs = _scene(37, n_directions=3).inputs
+    _assert_raises(
+        InvalidInputError,
+        "together",
+        estimator,
+        model_points=inputs["model_points"],
+        measured_points=inputs["measured_points"],
+        model_directions=inputs["model_directions"],
+    )
+    _assert_raises(
+        InvalidInputError, "pair up", estimator, **dict(inputs, measured_directions=inputs["measured_directions"][:2])
+    )
+
+
+@_check()
+def check_rejects_collinear_points(estimator: Estimator) -> None:
+    # Collinear points leave the rotation about their line free: DegenerateInputError.
+    _assert_raises(DegenerateInputError, "collinear", estimator, **_collinear_scene(38).inputs)
+
+
+@_check()
+def check_rejects_too_few_points(estimator: Estimator) -> None:
+    # One or two points cannot fix a rotation: DegenerateInputError.
+    inputs = _scene(39).inputs
+    for n in (1, 2):
+        _assert_raises(
+            DegenerateInputError,
+            "rotation",
+            estimator,
+            model_points=inputs["model_points"][:n],
+            measured_points=inputs["measured_points"][:n],
+        )
+
+
+@_check()
+def check_rejects_coincident_points(estimator: Estimator) -> None:
+    # Measured points that all coincide carry no rotation: DegenerateInputError.
+    inputs = _scene(40).inputs
+    _assert_raises(
+        DegenerateInputError,
+        "measured",
+        estimator,
+        model_points=inputs["model_points"],
+        measured_points=np.broadcast_to(inputs["measured_points"][0], (12, 3)),
+    )
+
+
+@_check()
+def check_reports_failing_batch_index(estimator: Estimator) -> None:
+    # In a batch, the error names the index of the bad problem.
+    inputs = dict(_scene(41, batch=(3, 4)).inputs)
+    inputs["measured_points"] = inputs["measured_points"].copy()
+    inputs["measured_points"][2, 1, 5, 0] = np.nan
+    _assert_raises(InvalidInputError, "(2, 1)", estimator, **inputs)
+    collinear = _collinear_scene(42).inputs
+    model = np.stack([_scene(43).inputs["model_points"][:8]] * 3)
+    measured = np.stack([_scene(43).inputs["measured_points"][:8]] * 3)
+    model[1], measured[1] = collinear["model_points"], collinear["measured_points"]
+    _assert_raises(DegenerateInputError, "(1,)", estimator, model_points=model, measured_points=measured)

@@ -1,0 +1,49 @@
+"""`dq`: the dual-quaternion estimator of Walker, Shao & Volz (1991), Steps 1-4 (eqs. 35-47).
+
+The paper's position quaternion is p = (1/2) [p; 0] (eq. 26), so its point terms measure |p - p~|^2 / 4.
+To minimise the suite's one cost E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 the point weights are
+beta = 4 b and the direction weights alpha = a (DESIGN.md). Points enter through their weighted sums about a
+reference point of each cloud (`Moments`), a change of origin under which E is unchanged and which keeps
+coordinates far from the origin accurate; C3 and s are the paper's, not zero, because that reference is not
+the centroid.
+"""
+
+import numpy as np
+
+from . import dualquat
+from .geometry import from_reference_frames
+from .linalg import extreme_eigenvector
+from .problem import Moments
+from .registry import register
+
+REFERENCE = (
+    "M. W. Walker, L. Shao, R. A. Volz, Estimating 3-D location parameters using dual number quaternions, "
+    "CVGIP: Image Understanding 54(3):358-367, 1991"
+)
+
+
+@register(
+    "dq",
+    summary="Walker-Shao-Volz dual quaternion: one 4x4 eigenproblem for rotation and translation together",
+    reference=REFERENCE,
+    supports_directions=True,
+    takes="moments",
+)
+def solve(m: Moments) -> np.ndarray:
+    """Steps 1-4 of the DQ algorithm on the sufficient statistics of a batch of problems."""
+    beta_sum = 4 * m.point_weight
+    # Step 1, eq. 35: with beta = 4 b and p = (1/2) [p; 0] the point term is sum b Q([p~])^T W([p0]),
+    # and both sums are bilinear, so they follow from the 3x3 cross-moments (dualquat.product_sum).
+    measured_by_model = np.swapaxes(m.cross + m.direction_cross, -1, -2)
+    C1 = -2 * dualquat.product_sum(measured_by_model)
+    # Eq. 36; C2 + C2^T = 2 (sum beta) I, inverted as a scalar.
+    inverse_C2_sym = 1 / (2 * beta_sum)[..., None, None]
+    # Eq. 37: 2 sum beta (W(p0) - Q(p~)) = 4 (W([sum b p0; 0]) - Q([sum b p~; 0])) by linearity.
+    C3 = 4 * (dualquat.W(dualquat.pure(m.model_sum)) - dualquat.Q(dualquat.pure(m.measured_sum)))
+    # Step 2, eq. 47.
+    A = 0.5 * (np.swapaxes(C3, -1, -2) @ (inverse_C2_sym * C3) - C1 - np.swapaxes(C1, -1, -2))
+    # Step 3: r is the eigenvector of A's largest eigenvalue (eqs. 46, 50); s from eq. 45.
+    r = extreme_eigenvector(A)
+    s = -(inverse_C2_sym * C3 @ r[..., None])[..., 0]
+    # Step 4: T from (r, s) (eqs. 17-20), in the reference frames, then back to the given ones.
+    return from_reference_frames(dualquat.to_transform(r, s), m.model_origin, m.measured_origin)

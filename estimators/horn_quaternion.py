@@ -1,0 +1,49 @@
+"""`horn-quaternion`: Horn's (1987) closed form with unit quaternions.
+
+Horn writes quaternions scalar first, q = (q0, qx, qy, qz); the code keeps his order until the conversion
+to the paper's scalar-last r.
+"""
+
+import numpy as np
+
+from . import dualquat
+from .geometry import homogeneous
+from .linalg import extreme_eigenvector
+from .problem import Moments
+from .registry import register
+
+REFERENCE = (
+    "B. K. P. Horn, Closed-form solution of absolute orientation using unit quaternions, "
+    "J. Opt. Soc. Am. A 4(4):629-642, 1987"
+)
+
+
+@register(
+    "horn-quaternion",
+    summary="Horn's unit quaternion: eigenvector of the 4x4 symmetric matrix N built from the centred data",
+    reference=REFERENCE,
+    supports_directions=True,
+    takes="moments",
+)
+def solve(m: Moments) -> np.ndarray:
+    """Horn 1987, Sec. 4: M = sum r'_l r'_r^T, N from its entries S_ab, q = top eigenvector of N.
+
+    The translation is the measured centroid minus the rotated model centroid (Sec. 2.C, scale fixed at 1).
+    Direction pairs add to M as centred point pairs do.
+    """
+    S = m.centred_cross + m.direction_cross
+    Sxx, Sxy, Sxz = S[..., 0, 0], S[..., 0, 1], S[..., 0, 2]
+    Syx, Syy, Syz = S[..., 1, 0], S[..., 1, 1], S[..., 1, 2]
+    Szx, Szy, Szz = S[..., 2, 0], S[..., 2, 1], S[..., 2, 2]
+    N = np.stack(
+        [
+            np.stack([Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx], -1),
+            np.stack([Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz], -1),
+            np.stack([Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy], -1),
+            np.stack([Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz], -1),
+        ],
+        -2,
+    )
+    q = extreme_eigenvector(N)
+    R = dualquat.rotation_matrix(np.concatenate([q[..., 1:], q[..., :1]], -1))
+    return homogeneous(R, m.translation(R))

@@ -1,0 +1,1 @@
+"""rigidbench experiments: configs, scenes, the runner, result files and the replication report."""

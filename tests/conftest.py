@@ -1,0 +1,12 @@
+import numpy as np
+import pytest
+from hypothesis import settings
+
+# Property tests are derandomised so that a CI run is reproducible; `--hypothesis-seed` still works.
+settings.register_profile("rigidbench", derandomize=True, deadline=None, max_examples=60)
+settings.load_profile("rigidbench")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261214)

@@ -1,0 +1,144 @@
+"""Bad input gets a clear error naming what is wrong, never a silent wrong answer."""
+
+import numpy as np
+import pytest
+
+import estimators
+from estimators import DegenerateInputError, InvalidInputError
+from estimators.geometry import apply, homogeneous, random_rotations
+from estimators.registry import as_estimator
+
+dq = estimators.get("dq")
+
+
+@pytest.fixture
+def problem(rng):
+    model = rng.uniform(-1, 1, (10, 3))
+    T = homogeneous(random_rotations(rng), rng.uniform(-1, 1, 3))
+    directions = rng.standard_normal((4, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return dict(
+        model_points=model,
+        measured_points=apply(T, model),
+        model_directions=directions,
+        measured_directions=directions @ T[:3, :3].T,
+    ), T
+
+
+def test_errors_are_value_errors():
+    assert issubclass(InvalidInputError, ValueError) and issubclass(DegenerateInputError, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda p: p.update(measured_points=np.where(np.arange(10)[:, None] == 3, np.nan, p["measured_points"])),
+            "measured_points contain NaN or infinite values",
+        ),
+        (lambda p: p.update(model_directions=np.full((4, 3), np.inf)), "model_directions contain NaN"),
+        (lambda p: p.update(measured_points=p["measured_points"][:9]), "10 model points but 9 measured points"),
+        (lambda p: p.update(model_points=p["model_points"][:, :2]), r"shape \(..., count, 3\); got \(10, 2\)"),
+        (lambda p: p.update(measured_directions=None), "together, or neither"),
+        (lambda p: p.update(measured_directions=p["measured_directions"] * 2), "must be unit vectors"),
+        (lambda p: p.update(point_weights=-np.ones(10)), "point_weights must not be negative"),
+        (lambda p: p.update(point_weights=np.zeros(10)), "point_weights are all zero"),
+        (lambda p: p.update(direction_weights=np.zeros(4)), "direction_weights are all zero"),
+        (lambda p: p.update(point_weights=np.ones(3)), r"point_weights must have shape \(..., 10\)"),
+        (lambda p: p.update(point_weights=np.ones((2, 10)), model_points=np.ones((3, 10, 3))), "do not broadcast"),
+        (lambda p: p.update(model_points=p["model_points"] * 1j), "real numbers"),
+        (lambda p: p.update(model_points=[[1, 2, 3], [1, 2]]), "could not be read as an array"),
+    ],
+)
+def test_invalid_input(problem, change, message):
+    inputs, _ = problem
+    inputs = dict(inputs)
+    change(inputs)
+    inputs = {k: v for k, v in inputs.items() if v is not None}
+    with pytest.raises(InvalidInputError, match=message):
+        dq.estimate(**inputs)
+
+
+def test_direction_weights_without_directions(problem):
+    inputs, _ = problem
+    with pytest.raises(InvalidInputError, match="direction_weights were given without directions"):
+        dq.estimate(inputs["model_points"], inputs["measured_points"], direction_weights=np.ones(4))
+
+
+def test_points_only_estimator_rejects_directions(problem):
+    inputs, _ = problem
+    points_only = as_estimator(
+        lambda model_points, measured_points, **_: np.eye(4), "points-only", origin="test", reference="r", summary="s"
+    )
+    with pytest.raises(InvalidInputError, match="'points-only' takes points only"):
+        points_only.estimate(**inputs)
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [
+        (0, "no points"),
+        (1, "fewer than three non-collinear points"),
+        (2, "collinear"),
+    ],
+)
+def test_too_few_points_without_directions(problem, points, message):
+    inputs, _ = problem
+    with pytest.raises(DegenerateInputError, match=message):
+        dq.estimate(inputs["model_points"][:points], inputs["measured_points"][:points])
+
+
+def test_directions_rescue_too_few_points(problem):
+    # One point and two non-parallel directions determine the transform.
+    inputs, T = problem
+    one_point = dict(inputs, model_points=inputs["model_points"][:1], measured_points=inputs["measured_points"][:1])
+    for name in ("dq", "arun-svd", "horn-quaternion", "horn-orthonormal", "faugeras-hebert"):
+        np.testing.assert_allclose(estimators.get(name).estimate(**one_point), T, atol=1e-12)
+
+
+def test_collinear_points_with_a_direction_along_the_line_stay_degenerate(rng):
+    line = np.linspace(0, 1, 6)[:, None] * np.array([1.0, 0, 0])
+    along = np.array([[1.0, 0, 0]])
+    with pytest.raises(DegenerateInputError, match="no direction lies off their line"):
+        dq.estimate(line, line + 1, model_directions=along, measured_directions=along)
+
+
+def test_collinear_at_large_offset_is_still_degenerate():
+    line = 1e6 + np.linspace(0, 10, 7)[:, None] * np.array([0.6, 0.8, 0.0])
+    with pytest.raises(DegenerateInputError):
+        dq.estimate(line, line + 3)
+
+
+def test_separate_solve_needs_its_own_rotation_data(rng):
+    # Collinear points plus one direction off the line determine the joint problem, not the separate one.
+    line = np.linspace(-1, 1, 6)[:, None] * np.array([1.0, 0, 0])
+    off_line = np.array([[0, 1.0, 0]])
+    inputs = dict(model_points=line, measured_points=line + 1, model_directions=off_line, measured_directions=off_line)
+    np.testing.assert_allclose(dq.estimate(**inputs)[:3, 3], [1, 1, 1], atol=1e-12)
+    with pytest.raises(DegenerateInputError, match="separate solve needs"):
+        estimators.get("faugeras-hebert").estimate(**inputs)
+
+
+def test_unequal_weights_rejected_by_an_unweighted_estimator(problem):
+    inputs, _ = problem
+    unweighted = as_estimator(
+        lambda model_points, measured_points, **_: np.eye(4),
+        "unweighted",
+        origin="t",
+        reference="r",
+        summary="s",
+        supports_weights=False,
+    )
+    unweighted.estimate(inputs["model_points"], inputs["measured_points"], point_weights=np.full(10, 2.0))
+    with pytest.raises(InvalidInputError, match="does not support weights"):
+        unweighted.estimate(inputs["model_points"], inputs["measured_points"], point_weights=np.arange(1.0, 11))
+
+
+def test_batch_error_names_the_problem(rng):
+    model = rng.uniform(-1, 1, (5, 2, 10, 3))
+    weights = np.ones((5, 2, 10))
+    weights[3, 1] = 0
+    with pytest.raises(
+        InvalidInputError, match=r"problem \(3, 1\) of a batch of shape \(5, 2\): point_weights are all zero"
+    ):
+        dq.estimate(model, model, point_weights=weights)
