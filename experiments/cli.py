@@ -3,6 +3,7 @@
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import estimators
 from estimators.checks import run_checks
@@ -34,6 +35,40 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from . import config, runner
+
+    for path in runner.run(config.load(args.config), args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from . import runner
+
+    for path in runner.reproduce(args.out, args.paper):
+        print(f"wrote {path}")
+    return 0
+
+
+def _diff(args: argparse.Namespace) -> int:
+    from . import config, results
+
+    try:
+        drifts = results.diff_results(args.expected, args.actual, config.all_configs(args.configs))
+    except results.MissingResultError as error:
+        print(f"rigidbench diff: {error}", file=sys.stderr)
+        return 2
+    failures = [d for d in drifts if not d.loose]
+    for drift in drifts:
+        print(drift)
+    if failures:
+        print(f"\n{len(failures)} cell(s) drifted beyond tolerance", file=sys.stderr)
+        return 1
+    print(f"results agree ({len(drifts)} loose timing difference(s) noted)" if drifts else "results agree")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
@@ -41,6 +76,30 @@ def parser() -> argparse.ArgumentParser:
     check = commands.add_parser("check", help="run the conformance kit on estimators (default: all)")
     check.add_argument("names", nargs="*", metavar="NAME", help="registered estimator names")
     check.set_defaults(run=_check)
+
+    from .config import CONFIG_DIR
+    from .runner import RESULTS_DIR
+
+    run = commands.add_parser("run", help="run one experiment config")
+    run.add_argument("config", type=Path, help="an experiments/configs/*.toml file")
+    run.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
+    run.set_defaults(run=_run)
+    reproduce = commands.add_parser("reproduce", help="run every config, then regenerate the figures and report")
+    reproduce.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
+    reproduce.add_argument(
+        "--paper", type=Path, default=None, help="report folder (default: paper/, or OUT/paper when --out is given)"
+    )
+    reproduce.set_defaults(run=_reproduce)
+    diff = commands.add_parser("diff", help="compare two results folders within the configs' tolerances")
+    diff.add_argument("expected", type=Path, metavar="EXPECTED_DIR")
+    diff.add_argument("actual", type=Path, metavar="ACTUAL_DIR")
+    diff.add_argument(
+        "--configs",
+        type=Path,
+        default=CONFIG_DIR,
+        help="configs declaring the tables and tolerances (default: experiments/configs/)",
+    )
+    diff.set_defaults(run=_diff)
     return top
 
 
@@ -50,6 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.run(args)
     except KeyError as error:  # unknown estimator: the message lists the available ones
         print(f"rigidbench: {error.args[0]}", file=sys.stderr)
+        return 2
+    except ValueError as error:  # config errors and invalid inputs carry a message meant for the user
+        print(f"rigidbench: {error}", file=sys.stderr)
         return 2
 
 

@@ -1,0 +1,287 @@
+"""Typed, validated experiment configs: defaults live in these dataclasses, TOML files override them.
+
+`load(path)` rejects unknown keys, wrong types and impossible values with a `ConfigError` that names the
+file, the key and what was expected. The effective config (defaults filled in) is saved with every result,
+and its hash identifies the result's provenance.
+"""
+
+import dataclasses
+import hashlib
+import json
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+SCHEMA_VERSION = 1
+
+OUTPUT_ROLES = {"monte-carlo": ("sd", "agreement"), "timing": ("timing",)}
+"""The tables each kind of experiment writes; a config names their files and tolerances."""
+
+
+class ConfigError(ValueError):
+    """A config file is malformed; the message names the file, the key and what was expected."""
+
+    def __init__(self, file: Path | str, key: str, expected: str, got: Any = dataclasses.MISSING):
+        got_text = "" if got is dataclasses.MISSING else f", got {got!r}"
+        super().__init__(f"{file}: [{key}] expected {expected}{got_text}")
+
+    @classmethod
+    def unknown_key(cls, file: Path | str, key: str, known: list[str]) -> "ConfigError":
+        error = cls(file, key, "")
+        error.args = (f"{file}: [{key}] is not a known key; known keys here: {', '.join(known)}",)
+        return error
+
+
+@dataclass(frozen=True)
+class Scene:
+    model: Literal["feeder"] = "feeder"
+    features: Literal["points", "directions", "both"] = "points"
+    # Where points come from: the model's vertices (the paper's protocol) or its surface.
+    points_from: Literal["vertices", "surface"] = "vertices"
+
+
+@dataclass(frozen=True)
+class Motion:
+    axis: tuple[float, float, float] = (3.0, 4.0, 6.0)
+    angle_deg: float = 36.0
+    translation: tuple[float, float, float] = (7.0, 8.0, 13.0)
+
+    def problems(self) -> list[tuple[str, str]]:
+        if all(a == 0 for a in self.axis):
+            return [("axis", "a non-zero rotation axis")]
+        return []
+
+
+@dataclass(frozen=True)
+class Noise:
+    kind: Literal["gaussian"] = "gaussian"
+    sigma: float = 0.5  # standard deviation of each measured coordinate
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [("sigma", "a noise level >= 0")] if self.sigma < 0 else []
+
+
+@dataclass(frozen=True)
+class Trials:
+    point_sets: int = 25
+    noise_draws: int = 20
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.point_sets < 1:
+            out.append(("point_sets", "at least 1 point set"))
+        if self.noise_draws < 2:
+            out.append(("noise_draws", "at least 2 noise draws (a standard deviation needs two)"))
+        return out
+
+
+@dataclass(frozen=True)
+class Aggregation:
+    # The standard deviation over the noise draws of one point set, then the mean over the point sets.
+    method: Literal["mean-of-set-sd"] = "mean-of-set-sd"
+    ddof: int = 1  # sample standard deviation
+    pooled: bool = True  # also the standard deviation over all trials, as extra columns
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [("ddof", "0 or 1")] if self.ddof not in (0, 1) else []
+
+
+@dataclass(frozen=True)
+class Timing:
+    repeats: int = 25  # single calls timed per size; the median is reported
+    large_repeats: int = 5  # repeats for sizes of at least `large_from` samples
+    large_from: int = 100_000
+    batch_elements: int = 300_000  # samples per batched call: batch size = min(max_batch, this // n)
+    max_batch: int = 1000
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [(k, "a positive integer") for k, v in dataclasses.asdict(self).items() if v < 1]
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """How far a regenerated numeric cell may drift: |a - e| <= absolute + relative |e|."""
+
+    absolute: float = 0.0
+    relative: float = 0.0
+    # A loose column (wall-clock timings) is reported when it drifts but never fails the diff.
+    loose: bool = False
+
+    def problems(self) -> list[tuple[str, str]]:
+        if self.absolute < 0 or self.relative < 0:
+            return [("absolute", "non-negative tolerances")]
+        return []
+
+
+@dataclass(frozen=True)
+class Output:
+    """One result table: its file name in the results folder, its key columns and per-column tolerances."""
+
+    file: str
+    identifiers: list[str]
+    tolerance: dict[str, Tolerance] = field(default_factory=dict)
+    default_tolerance: Tolerance = Tolerance(absolute=1e-12, relative=1e-9)
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if not self.file.endswith(".csv") or "/" in self.file:
+            out.append(("file", "a plain file name ending in .csv"))
+        if not self.identifiers:
+            out.append(("identifiers", "at least one identifier column"))
+        return out
+
+    def tolerance_of(self, column: str) -> Tolerance:
+        return self.tolerance.get(column, self.default_tolerance)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    kind: Literal["monte-carlo", "timing"]
+    description: str
+    outputs: dict[str, Output]  # keyed by the table's role in its kind (OUTPUT_ROLES)
+    schema_version: int = SCHEMA_VERSION
+    seed: int = 0
+    estimators: list[str] | Literal["all"] = "all"
+    scene: Scene = Scene()
+    motion: Motion = Motion()
+    noise: Noise = Noise()
+    sizes: list[int] = field(default_factory=list)  # points per problem (monte-carlo) or samples (timing)
+    trials: Trials = Trials()
+    aggregation: Aggregation = Aggregation()
+    timing: Timing = Timing()
+    figure: str = ""  # file name of the figure in the results folder, if the experiment draws one
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.schema_version != SCHEMA_VERSION:
+            out.append(("schema_version", f"schema version {SCHEMA_VERSION}"))
+        if not self.sizes or any(n < 1 for n in self.sizes):
+            out.append(("sizes", "a non-empty list of positive sizes"))
+        if self.seed < 0:
+            out.append(("seed", "a non-negative integer seed"))
+        if self.figure and not self.figure.endswith(".svg"):
+            out.append(("figure", "an .svg file name"))
+        if set(self.outputs) != set(OUTPUT_ROLES[self.kind]):
+            roles = ", ".join(f"[outputs.{r}]" for r in OUTPUT_ROLES[self.kind])
+            out.append(("outputs", f"exactly the tables {roles} for a {self.kind} experiment"))
+        if self.kind == "monte-carlo":
+            if self.scene.points_from == "vertices" and max(self.sizes, default=0) > 32:
+                out.append(("sizes", "at most 32 points when drawing from the Feeder's 32 vertices"))
+            if self.scene.features != "points":
+                out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
+        return out
+
+    def output(self, file: str) -> Output:
+        return next(o for o in self.outputs.values() if o.file == file)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @property
+    def digest(self) -> str:
+        """sha256 of the effective config: equal digests mean equal experiments."""
+        canonical = json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def _describe(hint: Any) -> str:
+    origin = typing.get_origin(hint)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(c) for c in typing.get_args(hint))
+    if origin in (list, tuple):
+        args = typing.get_args(hint)
+        count = f"{len(args)} " if origin is tuple and Ellipsis not in args else ""
+        return f"a list of {count}{_describe(args[0])} values"
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_describe(a) for a in typing.get_args(hint))
+    if origin is dict:
+        return "a table"
+    if dataclasses.is_dataclass(hint):
+        return "a table"
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(hint, str(hint))
+
+
+def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    fail = ConfigError(file, key, _describe(hint), value)
+    if origin in (types.UnionType, typing.Union):
+        for option in args:
+            try:
+                return _coerce(option, value, key, file)
+            except ConfigError:
+                continue
+        raise fail
+    if origin is Literal:
+        if value in args:
+            return value
+        raise fail
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise fail
+        return build(hint, value, file, key)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise fail
+        return {k: _coerce(args[1], v, f"{key}.{k}", file) for k, v in value.items()}
+    if origin in (list, tuple):
+        if not isinstance(value, list):
+            raise fail
+        if origin is tuple and len(value) != len(args):
+            raise fail
+        item_hints = args if origin is tuple else [args[0]] * len(value)
+        items = [_coerce(h, v, f"{key}[{i}]", file) for i, (h, v) in enumerate(zip(item_hints, value, strict=True))]
+        return tuple(items) if origin is tuple else items
+    if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if hint is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if hint in (bool, str) and isinstance(value, hint):
+        return value
+    raise fail
+
+
+def build(cls: type, data: dict[str, Any], file: Path | str, where: str = "") -> Any:
+    """Construct dataclass `cls` from a TOML table, checking keys, types and each section's `problems()`."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    prefix = f"{where}." if where else ""
+    for key in data:
+        if key not in fields:
+            raise ConfigError.unknown_key(file, prefix + key, sorted(fields))
+    values = {}
+    for name, spec in fields.items():
+        if name in data:
+            values[name] = _coerce(hints[name], data[name], prefix + name, file)
+        elif spec.default is dataclasses.MISSING and spec.default_factory is dataclasses.MISSING:
+            raise ConfigError(file, prefix + name, f"a value ({_describe(hints[name])}); the key is required")
+    obj = cls(**values)
+    for key, expected in getattr(obj, "problems", list)():
+        raise ConfigError(file, prefix + key, expected, getattr(obj, key))
+    return obj
+
+
+def load(path: Path | str) -> Experiment:
+    """Read and validate one experiment config file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(path, "", "an existing config file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(path, "", f"valid TOML ({error})") from None
+    experiment = build(Experiment, data, path)
+    if experiment.name != path.stem:
+        raise ConfigError(path, "name", f"the file's own name {path.stem!r}", experiment.name)
+    return experiment
+
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+
+
+def all_configs(directory: Path = CONFIG_DIR) -> list[Experiment]:
+    """Every experiment config in `directory`, sorted by name."""
+    return [load(p) for p in sorted(directory.glob("*.toml"))]

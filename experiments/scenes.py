@@ -1,0 +1,41 @@
+"""Scenes: the model, the true motion and the noisy measurements that become batched problems."""
+
+import numpy as np
+
+from estimators.geometry import apply, homogeneous, rotation_about
+
+from .config import Experiment, Motion
+from .models import Polyhedron, feeder
+
+
+def true_motion(motion: Motion) -> np.ndarray:
+    """The 4x4 transform of the config's motion: rotate about the axis through the origin, then translate."""
+    return homogeneous(rotation_about(motion.axis, np.radians(motion.angle_deg)), np.array(motion.translation))
+
+
+def model_of(experiment: Experiment) -> Polyhedron:
+    return {"feeder": feeder}[experiment.scene.model]()
+
+
+def rng_for(experiment: Experiment, *stream: int) -> np.random.Generator:
+    """An independent generator per (seed, stream): a size's draws do not depend on the rest of the sweep."""
+    return np.random.default_rng([experiment.seed, *stream])
+
+
+def vertex_sets(rng: np.random.Generator, model: Polyhedron, n_points: int, sets: int) -> np.ndarray:
+    """`sets` random sets of `n_points` distinct vertices each: shape (sets, n_points, 3)."""
+    chosen = [rng.choice(len(model.vertices), size=n_points, replace=False) for _ in range(sets)]
+    return model.vertices[np.array(chosen)]
+
+
+def measure_points(rng: np.random.Generator, T: np.ndarray, model_points: np.ndarray, sigma: float, draws: int):
+    """Moved model points plus Gaussian noise on every coordinate: shape (sets, draws, n, 3)."""
+    moved = apply(T, model_points)[..., None, :, :]
+    return moved + sigma * rng.standard_normal((*moved.shape[:-3], draws, *moved.shape[-2:]))
+
+
+def measure_directions(rng: np.random.Generator, T: np.ndarray, model_directions: np.ndarray, sigma: float):
+    """Rotated unit directions with Gaussian noise of `sigma` per component, renormalised to unit length."""
+    rotated = model_directions @ T[:3, :3].T
+    noisy = rotated + sigma * rng.standard_normal(rotated.shape)
+    return noisy / np.linalg.norm(noisy, axis=-1, keepdims=True)

@@ -1,0 +1,228 @@
+"""The experiment pipeline end to end on small configs: Table 3, Fig. 4, determinism, diff and the report."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import estimators
+from experiments import results, runner
+from experiments.cli import main
+from experiments.config import CONFIG_DIR, all_configs, load
+
+SMALL = {
+    "table3": [
+        ("point_sets = 25", "point_sets = 3"),
+        ("noise_draws = 20", "noise_draws = 4"),
+        ("sizes = [5, 10, 20, 30]", "sizes = [5, 30]"),
+    ],
+    "fig4": [
+        ("sizes = [3, 4, 6, 8, 10, 14, 20, 30, 100, 1000, 10000, 100000, 1000000]", "sizes = [3, 6, 30, 2000]"),
+        ("repeats = 25", "repeats = 3"),
+        ("large_repeats = 5", "large_repeats = 2"),
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def small_configs(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("configs")
+    for name, edits in SMALL.items():
+        text = (CONFIG_DIR / f"{name}.toml").read_text()
+        for old, new in edits:
+            assert old in text
+            text = text.replace(old, new)
+        (folder / f"{name}.toml").write_text(text)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def reproduced(small_configs, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("results")
+    runner.reproduce(out, out / "paper", config_dir=small_configs)
+    return out
+
+
+def test_table3_has_a_row_per_estimator_and_size(reproduced):
+    table = pd.read_csv(reproduced / "table3.csv")
+    assert list(table.columns[:6]) == ["estimator", "n_points", "sd_x", "sd_y", "sd_z", "sd_theta_deg"]
+    assert {"pooled_sd_x", "pooled_sd_theta_deg"} <= set(table.columns)
+    assert set(zip(table.estimator, table.n_points, strict=True)) == {
+        (e, n) for e in estimators.names() for n in (5, 30)
+    }
+    assert (table.filter(like="sd_") > 0).all().all()
+
+
+def test_table3_statistics_are_the_documented_aggregation(small_configs):
+    # Recompute sd_x for one estimator from the same draws by hand.
+    from experiments import montecarlo, scenes
+
+    experiment = load(small_configs / "table3.toml")
+    rng = scenes.rng_for(experiment, 5)
+    model_points = scenes.vertex_sets(rng, scenes.model_of(experiment), 5, 3)
+    measured = scenes.measure_points(rng, scenes.true_motion(experiment.motion), model_points, 0.5, 4)
+    x = np.array(
+        [[estimators.get("dq").estimate(model_points[i], measured[i, j])[0, 3] for j in range(4)] for i in range(3)]
+    )
+    row = montecarlo.run(experiment, ["dq"])["sd"].iloc[0]
+    assert row.sd_x == pytest.approx(x.std(axis=1, ddof=1).mean(), rel=1e-12)
+    assert row.pooled_sd_x == pytest.approx(x.std(ddof=1), rel=1e-12)
+
+
+def test_points_are_distinct_vertices(small_configs):
+    from experiments import scenes
+
+    experiment = load(small_configs / "table3.toml")
+    sets = scenes.vertex_sets(scenes.rng_for(experiment, 30), scenes.model_of(experiment), 30, 25)
+    assert all(len(np.unique(s, axis=0)) == 30 for s in sets)
+
+
+def test_estimators_agree_on_the_paper_protocol(reproduced):
+    agreement = pd.read_csv(reproduced / "table3_agreement.csv")
+    assert (agreement.max_translation_difference < 1e-8).all()
+    assert (agreement.max_rotation_difference_deg < 1e-8).all()
+
+
+def test_accuracy_results_are_bit_for_bit_reproducible(reproduced, small_configs, tmp_path):
+    runner.run(load(small_configs / "table3.toml"), tmp_path)
+    for name in ("table3.csv", "table3_agreement.csv"):
+        assert (tmp_path / name).read_bytes() == (reproduced / name).read_bytes()
+
+
+def test_fig4_rows_split_samples_as_the_paper(reproduced):
+    table = pd.read_csv(reproduced / "fig4.csv")
+    assert list(table.columns) == [
+        "estimator",
+        "n_samples",
+        "n_points",
+        "n_directions",
+        "median_s",
+        "per_problem_batched_s",
+        "batch_size",
+        "repeats",
+    ]
+    three = table[table.n_samples == 3]
+    assert (three.n_points == 3).all() and (three.n_directions == 0).all()
+    thirty = table[table.n_samples == 30]
+    assert (thirty.n_points == 15).all() and (thirty.n_directions == 15).all()
+    assert (table.median_s > 0).all() and (table.per_problem_batched_s > 0).all()
+    svg = (reproduced / "fig4.svg").read_text()
+    assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
+
+
+def test_points_only_estimators_get_points_only():
+    from experiments.timing import split_samples
+
+    assert split_samples(30, supports_directions=False) == (30, 0)
+    assert split_samples(30, supports_directions=True) == (15, 15)
+    assert split_samples(7, supports_directions=True) == (4, 3)
+
+
+def test_provenance_records_config_code_and_machine(reproduced):
+    import json
+
+    record = json.loads((reproduced / "table3.provenance.json").read_text())
+    assert len(record["config_sha256"]) == 64 and record["config"]["name"] == "table3"
+    assert record["packages"]["numpy"] == np.__version__
+    assert {"python", "platform", "cpu_count"} <= set(record["machine"])
+
+
+def test_report_shows_published_and_regenerated_values(reproduced):
+    report = (reproduced / "paper" / "report.md").read_text()
+    assert "| 5 | published SVD | 1.434 | 3.013 | 1.190 | 0.147 |" in report
+    assert "| 5 | `dq` |" in report and "x DQ)" in report
+    assert "does not reproduce" in report and "reconstruction" in report
+    assert "![Fig. 4 regenerated](../fig4.svg)" in report
+    assert "mean of" not in report.lower() or "averaged over" in report
+
+
+def test_report_says_when_results_are_missing(tmp_path):
+    from experiments.report import render
+
+    text = render(tmp_path, tmp_path / "paper")
+    assert "No results for `table3`" in text and "No results for `fig4`" in text
+
+
+# --- diff -------------------------------------------------------------------------------------------------
+
+
+def _copy(reproduced: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "copy"
+    shutil.copytree(reproduced, copy)
+    return copy
+
+
+def _diff(expected: Path, actual: Path, configs: Path, capsys) -> tuple[int, str]:
+    code = main(["diff", str(expected), str(actual), "--configs", str(configs)])
+    captured = capsys.readouterr()
+    return code, captured.out + captured.err
+
+
+def test_diff_identical_results_exit_0(reproduced, small_configs, tmp_path, capsys):
+    code, out = _diff(reproduced, _copy(reproduced, tmp_path), small_configs, capsys)
+    assert code == 0 and "results agree" in out
+
+
+def test_diff_names_the_drifting_cell(reproduced, small_configs, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    table = pd.read_csv(copy / "table3.csv")
+    row = table.index[(table.estimator == "dq") & (table.n_points == 30)][0]
+    table.loc[row, "sd_y"] *= 1 + 1e-6
+    table.to_csv(copy / "table3.csv", index=False)
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 1
+    assert f"DRIFT table3.csv row (estimator=dq, n_points=30) (line {row + 2}) column sd_y" in out
+    assert out.count("DRIFT") == 1 and "1 cell(s) drifted" in out
+
+
+def test_diff_within_tolerance_passes(reproduced, small_configs, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    table = pd.read_csv(copy / "table3.csv")
+    table["sd_x"] *= 1 + 1e-12
+    table.to_csv(copy / "table3.csv", index=False)
+    assert _diff(reproduced, copy, small_configs, capsys)[0] == 0
+
+
+def test_diff_timing_drift_is_loose(reproduced, small_configs, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    table = pd.read_csv(copy / "fig4.csv")
+    table["median_s"] *= 5
+    table.to_csv(copy / "fig4.csv", index=False)
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 0 and "loose (not a failure) fig4.csv" in out
+
+
+def test_diff_missing_rows_and_files(reproduced, small_configs, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    table = pd.read_csv(copy / "table3.csv")
+    table[table.estimator != "dq"].to_csv(copy / "table3.csv", index=False)
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 1 and "row (estimator=dq, n_points=5)" in out and "expected present, actual absent" in out
+    (copy / "fig4.csv").unlink()
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 2 and "fig4.csv is missing" in out
+    code, out = _diff(copy, reproduced, small_configs, capsys)
+    assert code == 2 and "fig4.csv is missing" in out
+
+
+def test_atomic_write_keeps_the_old_file_when_interrupted(tmp_path, monkeypatch):
+    path = tmp_path / "table.csv"
+    results.write_atomically(path, "good\n")
+
+    def interrupted(*_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(results.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        results.write_atomically(path, "half")
+    assert path.read_text() == "good\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+
+
+def test_committed_results_cover_every_config():
+    root = Path(__file__).resolve().parents[1] / "results"
+    for experiment in all_configs():
+        for output in experiment.outputs.values():
+            assert (root / output.file).is_file(), f"results/{output.file} is not committed; run make reproduce"
