@@ -3,16 +3,19 @@
 The paper's position quaternion is p = (1/2) [p; 0] (eq. 26), so its point terms measure |p - p~|^2 / 4.
 To minimise the suite's one cost E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 the point weights are
 beta = 4 b and the direction weights alpha = a (DESIGN.md). Points enter through their weighted sums about a
-reference point of each cloud (`Moments`), a change of origin under which E is unchanged and which keeps
-coordinates far from the origin accurate; C3 and s are the paper's, not zero, because that reference is not
-the centroid.
+reference origin of each cloud (`Moments`): the world origin, as in the paper, or the approximate centroid for
+data far from it, a change of origin under which E is unchanged and which keeps such coordinates accurate.
+
+Eliminating s (eq. 45) leaves A = 2 L(H) + c I, where L is the bilinear map of `dualquat.product_sum` and H the
+centred cross-covariance of points (weights b) and directions (weights a): the same eigenvector as Horn's N.
+That is why the eigenvector can be polished by the Newton step of `linalg.polish_rotation` on H.
 """
 
 import numpy as np
 
 from . import dualquat
 from .geometry import from_reference_frames
-from .linalg import extreme_eigenvector
+from .linalg import rotation_quaternion
 from .problem import Moments
 from .registry import register
 
@@ -42,8 +45,11 @@ def solve(m: Moments) -> np.ndarray:
     C3 = 4 * (dualquat.W(dualquat.pure(m.model_sum)) - dualquat.Q(dualquat.pure(m.measured_sum)))
     # Step 2, eq. 47.
     A = 0.5 * (np.swapaxes(C3, -1, -2) @ (inverse_C2_sym * C3) - C1 - np.swapaxes(C1, -1, -2))
-    # Step 3: r is the eigenvector of A's largest eigenvalue (eqs. 46, 50); s from eq. 45.
-    r = extreme_eigenvector(A)
+    # Step 3: r is the eigenvector of A's largest eigenvalue (eqs. 46, 50), polished by one Newton step on
+    # the rotation (A is 2 L(H) + const I for the centred cross-covariance H, see the module notes); s from
+    # eq. 45.
+    r = rotation_quaternion(A, m.centred_cross + m.direction_cross)
     s = -(inverse_C2_sym * C3 @ r[..., None])[..., 0]
-    # Step 4: T from (r, s) (eqs. 17-20), in the reference frames, then back to the given ones.
-    return from_reference_frames(dualquat.to_transform(r, s), m.model_origin, m.measured_origin)
+    # Step 4: T from (r, s) (eqs. 17-20), in the reference frames, then back to the given ones. r is a unit
+    # eigenvector and r^T s = -r^T C3 r / (4 sum beta) = 0 because C3 is skew-symmetric (eq. 44).
+    return from_reference_frames(dualquat.unchecked_transform(r, s), m.model_origin, m.measured_origin)

@@ -87,6 +87,11 @@ def to_transform(r: np.ndarray, s: np.ndarray) -> np.ndarray:
     """
     r, s = np.asarray(r, dtype=float), np.asarray(s, dtype=float)
     _require_unit_dual_quaternion(r, s)
+    return unchecked_transform(r, s)
+
+
+def unchecked_transform(r: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """`to_transform` for callers that guarantee eqs. 13-14 hold (the `dq` solver), without re-checking."""
     batch_shape = np.broadcast_shapes(r.shape[:-1], s.shape[:-1])
     T = np.zeros((*batch_shape, 4, 4))
     T[..., :3, :3] = rotation_matrix(r)

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import dualquat
 from .geometry import homogeneous
-from .linalg import extreme_eigenvector
+from .linalg import rotation_quaternion
 from .problem import Moments
 from .registry import register
 
@@ -44,6 +44,5 @@ def solve(m: Moments) -> np.ndarray:
         ],
         -2,
     )
-    q = extreme_eigenvector(N)
-    R = dualquat.rotation_matrix(np.concatenate([q[..., 1:], q[..., :1]], -1))
+    R = dualquat.rotation_matrix(rotation_quaternion(N, S, scalar_first=True))
     return homogeneous(R, m.translation(R))

@@ -8,6 +8,7 @@ far from the origin (georeferenced scans) keep the accuracy of the centred probl
 BLAS product per feature type.
 """
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -17,6 +18,9 @@ from .errors import DegenerateInputError, InvalidInputError, batch_location
 
 DIRECTION_UNIT_TOLERANCE = 1e-6
 """Direction vectors whose length differs from 1 by more than this are rejected, not silently normalised."""
+
+SUSPICIOUS = 1e-3
+"""Problems whose cross-covariance has s2 / s1 below this get the full degeneracy check of each side."""
 
 DEGENERACY_TOLERANCE = 1e-12
 """A feature set is degenerate (rotation undetermined) when the second invariant of its scatter, roughly the
@@ -34,6 +38,7 @@ class Problem:
     measured_directions: np.ndarray  # (..., M, 3)
     point_weights: np.ndarray  # (..., N)
     direction_weights: np.ndarray  # (..., M)
+    unit_point_weights: bool = False  # the caller gave no point weights: all are 1
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -76,7 +81,7 @@ def _require_finite(array: np.ndarray, name: str, batch_shape: tuple[int, ...]) 
 
 def _weights(value, name: str, count: int, batch_shape: tuple[int, ...]) -> np.ndarray:
     if value is None:
-        return np.ones((*batch_shape, count))
+        return np.broadcast_to(1.0, (*batch_shape, count))  # a read-only view: no allocation
     weights = _as_float_array(value, name)
     if weights.ndim == 0 or weights.shape[-1] != count:
         raise InvalidInputError(f"{name} must have shape (..., {count}) to match the features; got {weights.shape}")
@@ -147,6 +152,9 @@ def validate(
         raise InvalidInputError(f"the leading (batch) dimensions do not broadcast: {shapes}") from None
     for name, array in arrays.items():
         arrays[name] = np.broadcast_to(array, batch_shape + array.shape[-2:])
+    # Points are checked for NaN and infinity through their moments (`Moments.of`), which saves a pass over
+    # large clouds; directions get their unit-length check below, which a NaN fails too.
+    for name in ("model_directions", "measured_directions"):
         _require_finite(arrays[name], name, batch_shape)
 
     n_points, n_directions = model.shape[-2], model_dirs.shape[-2]
@@ -169,20 +177,24 @@ def validate(
                 f"{batch_location(off_unit, batch_shape)}{name} must be unit vectors (|n| within "
                 f"{DIRECTION_UNIT_TOLERANCE:g} of 1); normalise them first"
             )
-    return Problem(point_weights=point_w, direction_weights=direction_w, **arrays)
+    return Problem(
+        point_weights=point_w, direction_weights=direction_w, unit_point_weights=point_weights is None, **arrays
+    )
 
 
-def _weighted_gram(features: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """sum_i w_i f_i f_i^T over the second-to-last axis, as one (batched) BLAS product."""
-    return np.swapaxes(features * weights[..., None], -1, -2) @ features
+FAR_FROM_ORIGIN = 4.0
+"""Moments are taken about the world origin unless a cloud's squared centroid distance exceeds this many times
+its mean squared spread; then about its approximate centroid, so cancellation in the centring costs less than
+a digit (georeferenced scans, offsets of 1e6 with millimetre noise)."""
 
 
 @dataclass(frozen=True)
 class Moments:
     """Weighted sufficient statistics of a batch of problems.
 
-    Point sums are about reference origins o0 (model) and o (measured), the first point of each cloud:
-    x0 = p0 - o0 and x = p - o. With point weights b and direction weights a:
+    With point weights b and direction weights a, and x0 = p0 - o0, x = p - o the points about reference
+    origins o0 (model) and o (measured): the world origin, or the approximate centroid for a problem far
+    from it (FAR_FROM_ORIGIN). Each product is one batched BLAS call over the features.
     """
 
     point_weight: np.ndarray  # W = sum b, shape (...)
@@ -190,42 +202,85 @@ class Moments:
     measured_origin: np.ndarray  # o, (..., 3)
     model_sum: np.ndarray  # sum b x0, (..., 3)
     measured_sum: np.ndarray  # sum b x, (..., 3)
-    model_scatter: np.ndarray  # sum b x0 x0^T, (..., 3, 3)
-    measured_scatter: np.ndarray  # sum b x x^T
-    cross: np.ndarray  # sum b x0 x^T (model by measured)
+    model_square: np.ndarray  # sum b |x0|^2, (...)
+    measured_square: np.ndarray  # sum b |x|^2, (...)
+    cross: np.ndarray  # sum b x0 x^T (model by measured), (..., 3, 3)
     direction_cross: np.ndarray  # sum a n0 n^T
-    direction_model_scatter: np.ndarray  # sum a n0 n0^T
-    direction_measured_scatter: np.ndarray  # sum a n n^T
 
     @classmethod
     def of(cls, problem: Problem) -> "Moments":
-        model_origin = problem.model_points[..., 0, :]
-        measured_origin = problem.measured_points[..., 0, :]
-        batch_shape = problem.batch_shape
-        stacked = np.concatenate(
-            [
-                problem.model_points - model_origin[..., None, :],
-                problem.measured_points - measured_origin[..., None, :],
-                np.ones((*batch_shape, problem.model_points.shape[-2], 1)),
-            ],
-            axis=-1,
+        """The moments of a validated problem; InvalidInputError if a coordinate is NaN or infinite."""
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite input is reported just below
+            raw = cls._about(problem, None, None)
+        if not (np.isfinite(raw.model_square).all() and np.isfinite(raw.measured_square).all()):
+            for name in ("model_points", "measured_points"):
+                _require_finite(getattr(problem, name), name, problem.batch_shape)
+            raise InvalidInputError("the coordinates are too large: their squares overflow double precision")
+        far = raw._far_from_origin()
+        if not far.any():
+            return raw
+        if far.ndim == 0:
+            return cls._about(problem, raw.model_centroid, raw.measured_centroid)
+        subset = Problem(
+            **{f: getattr(problem, f)[far] for f in _ARRAY_FIELDS}, unit_point_weights=problem.unit_point_weights
         )
-        gram = _weighted_gram(stacked, problem.point_weights)
-        directions = np.concatenate([problem.model_directions, problem.measured_directions], axis=-1)
-        direction_gram = _weighted_gram(directions, problem.direction_weights)
+        shifted = cls._about(subset, raw.model_centroid[far], raw.measured_centroid[far])
+        merged = {}
+        for name in _MOMENT_FIELDS:
+            value = getattr(raw, name).copy()
+            value[far] = getattr(shifted, name)
+            merged[name] = value
+        return cls(**merged)
+
+    @classmethod
+    def _about(cls, problem: Problem, model_origin, measured_origin) -> "Moments":
+        model, measured = problem.model_points, problem.measured_points
+        batch_shape = problem.batch_shape
+        if model_origin is None:
+            model_origin = measured_origin = np.zeros((*batch_shape, 3))
+        else:
+            model = model - model_origin[..., None, :]
+            measured = measured - measured_origin[..., None, :]
+        # Sums over the points as matrix-vector products: much faster than strided reductions.
+        if problem.unit_point_weights:
+            weighted, weight = model, np.full(batch_shape, float(model.shape[-2]))
+            b = _ones(model.shape[-2])
+        else:
+            b = problem.point_weights
+            weighted, weight = model * b[..., None], b.sum(axis=-1)
+        measured_t = np.swapaxes(measured, -1, -2)
+        measured_sum = (measured_t @ b[..., None])[..., 0]
+        if problem.unit_point_weights:
+            model_square, measured_square = _sum_of_squares(model), _sum_of_squares(measured)
+        else:
+            model_square = np.einsum("...ni,...ni,...n->...", model, model, b)
+            measured_square = np.einsum("...ni,...ni,...n->...", measured, measured, b)
+        if problem.has_directions:
+            a = problem.direction_weights
+            direction_cross = np.swapaxes(problem.model_directions * a[..., None], -1, -2) @ problem.measured_directions
+        else:
+            direction_cross = np.zeros((*batch_shape, 3, 3))
         return cls(
-            point_weight=gram[..., 6, 6],
+            point_weight=weight,
             model_origin=model_origin,
             measured_origin=measured_origin,
-            model_sum=gram[..., :3, 6],
-            measured_sum=gram[..., 3:6, 6],
-            model_scatter=gram[..., :3, :3],
-            measured_scatter=gram[..., 3:6, 3:6],
-            cross=gram[..., :3, 3:6],
-            direction_cross=direction_gram[..., :3, 3:],
-            direction_model_scatter=direction_gram[..., :3, :3],
-            direction_measured_scatter=direction_gram[..., 3:, 3:],
+            model_sum=(np.swapaxes(model, -1, -2) @ b[..., None])[..., 0],
+            measured_sum=measured_sum,
+            model_square=model_square,
+            measured_square=measured_square,
+            cross=np.swapaxes(weighted, -1, -2) @ measured,
+            direction_cross=direction_cross,
         )
+
+    def _far_from_origin(self) -> np.ndarray:
+        def ratio(squared_sum: np.ndarray, total: np.ndarray) -> np.ndarray:
+            centroid = squared_sum / self.point_weight**2
+            spread = total / self.point_weight - centroid
+            return np.divide(centroid, spread, out=np.full_like(centroid, np.inf), where=spread > 0)
+
+        model = ratio(np.einsum("...i,...i->...", self.model_sum, self.model_sum), self.model_square)
+        measured = ratio(np.einsum("...i,...i->...", self.measured_sum, self.measured_sum), self.measured_square)
+        return (model > FAR_FROM_ORIGIN) | (measured > FAR_FROM_ORIGIN)
 
     @property
     def model_centroid(self) -> np.ndarray:
@@ -238,22 +293,44 @@ class Moments:
     def _centred(self, matrix: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         return matrix - left[..., :, None] * right[..., None, :] / self.point_weight[..., None, None]
 
-    @property
+    @cached_property
     def centred_cross(self) -> np.ndarray:
         """sum b (p0 - c0)(p - c)^T about the weighted centroids."""
         return self._centred(self.cross, self.model_sum, self.measured_sum)
 
-    @property
-    def centred_model_scatter(self) -> np.ndarray:
-        return self._centred(self.model_scatter, self.model_sum, self.model_sum)
-
-    @property
-    def centred_measured_scatter(self) -> np.ndarray:
-        return self._centred(self.measured_scatter, self.measured_sum, self.measured_sum)
-
     def translation(self, R: np.ndarray) -> np.ndarray:
         """The least-squares translation for a given rotation: t = c - R c0 (centroids of the points)."""
         return self.measured_centroid - (R @ self.model_centroid[..., None])[..., 0]
+
+
+_ONES = np.ones(0)
+
+
+def _ones(count: int) -> np.ndarray:
+    """A read-only vector of ones, shared between calls: sums as matrix-vector products need one."""
+    global _ONES
+    if len(_ONES) < count:
+        _ONES = np.ones(max(count, 2 * len(_ONES)))
+        _ONES.flags.writeable = False
+    return _ONES[:count]
+
+
+def _sum_of_squares(points: np.ndarray) -> np.ndarray:
+    """sum |x|^2 per problem; one BLAS dot for a single cloud, where it is several times faster than einsum."""
+    if points.ndim == 2:
+        return np.asarray(np.vdot(points, points))
+    return np.einsum("...ni,...ni->...", points, points)
+
+
+_ARRAY_FIELDS = (
+    "model_points",
+    "measured_points",
+    "model_directions",
+    "measured_directions",
+    "point_weights",
+    "direction_weights",
+)
+_MOMENT_FIELDS = tuple(f.name for f in dataclasses.fields(Moments))
 
 
 def rank_below_two(scatter: np.ndarray, tolerance: float = DEGENERACY_TOLERANCE) -> np.ndarray:
@@ -275,34 +352,57 @@ def rank_below_two(scatter: np.ndarray, tolerance: float = DEGENERACY_TOLERANCE)
     return e2 <= tolerance * trace**2
 
 
+def cross_rank_below_two(H: np.ndarray, tolerance: float = DEGENERACY_TOLERANCE**2) -> np.ndarray:
+    """True where a cross-covariance H (..., 3, 3) has (numerically) rank below 2.
+
+    H^T H has the squared singular values of H, so the tolerance is on (s2 / s1)^2, the square of the
+    tolerance on a scatter's eigenvalue ratio.
+    """
+    return rank_below_two(np.swapaxes(H, -1, -2) @ H, tolerance)
+
+
 def require_determined(problem: Problem) -> None:
     """Raise `DegenerateInputError` unless the features determine one rigid transform.
 
-    The translation needs a point; the rotation needs the model features and the measured features each to
-    span at least two directions (centred points together with direction vectors), and their cross-covariance
-    H to have rank two, so that no rotation about a line leaves the cost unchanged.
+    The translation needs a point; the rotation needs the model features to span at least two directions
+    (centred points together with direction vectors) and the cross-covariance H of model and measured
+    features to have rank two, so that no rotation about a line leaves the cost unchanged. (A measured side
+    that spans fewer than two directions makes H rank deficient; the message then names it.)
     """
     batch_shape = problem.batch_shape
     if problem.model_points.shape[-2] == 0:
         raise DegenerateInputError("no points: the translation is not determined without at least one point")
     m = problem.moments
-    sides = {
-        "model": m.centred_model_scatter + m.direction_model_scatter,
-        "measured": m.centred_measured_scatter + m.direction_measured_scatter,
-    }
-    for side, scatter in sides.items():
-        flat = rank_below_two(scatter)
+    # A full-rank cross-covariance H settles it for most problems. Where H is close to rank deficient, look
+    # at each side's scatter: exactly collinear model points give an H whose second singular value is only
+    # the noise (or the rounding of coordinates far from the origin) times the line's length.
+    suspicious = cross_rank_below_two(m.centred_cross + m.direction_cross, SUSPICIOUS**2)
+    if not suspicious.any():
+        return
+    for side in ("model", "measured"):
+        flat = rank_below_two(_feature_scatter(problem, m, side)) & suspicious
         if flat.any():
-            raise DegenerateInputError(
-                f"{batch_location(flat, batch_shape)}the {side} features do not determine the rotation: the "
-                f"points are collinear or coincident (fewer than three non-collinear points) and no direction "
-                f"lies off their line. Add a point off the line or a direction feature."
-            )
-    H = m.centred_cross + m.direction_cross
-    # H^T H has the squared singular values of H, so the tolerance is squared too.
-    singular = rank_below_two(np.swapaxes(H, -1, -2) @ H, DEGENERACY_TOLERANCE**2)
+            raise DegenerateInputError(_underdetermined(side, flat, batch_shape))
+    singular = cross_rank_below_two(m.centred_cross + m.direction_cross)
     if singular.any():
         raise DegenerateInputError(
             f"{batch_location(singular, batch_shape)}the cross-covariance of model and measured features has "
             f"rank below two, so a family of rotations fits equally well"
         )
+
+
+def _feature_scatter(problem: Problem, m: Moments, side: str) -> np.ndarray:
+    """sum b (p - c)(p - c)^T + sum a n n^T of one side's centred points and directions."""
+    points = getattr(problem, f"{side}_points") - getattr(m, f"{side}_centroid")[..., None, :]
+    directions = getattr(problem, f"{side}_directions")
+    weighted_points = points * problem.point_weights[..., None]
+    weighted_directions = directions * problem.direction_weights[..., None]
+    return (np.swapaxes(weighted_points, -1, -2) @ points) + (np.swapaxes(weighted_directions, -1, -2) @ directions)
+
+
+def _underdetermined(side: str, flat: np.ndarray, batch_shape: tuple[int, ...]) -> str:
+    return (
+        f"{batch_location(flat, batch_shape)}the {side} features do not determine the rotation: the points are "
+        f"collinear or coincident (fewer than three non-collinear points) and no direction lies off their line. "
+        f"Add a point off the line or a direction feature."
+    )

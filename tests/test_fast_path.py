@@ -1,0 +1,106 @@
+"""The fast exact path: Newton-adjugate eigenvectors, the SO(3) polish, the moments, accuracy at the limit."""
+
+import numpy as np
+import pytest
+
+import estimators
+from estimators import InvalidInputError, dualquat, linalg
+from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from estimators.problem import Moments
+
+QUATERNION_METHODS = ["dq", "horn-quaternion", "faugeras-hebert"]
+BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+
+
+def _eigh_top(A):
+    v = np.linalg.eigh(A)[1][..., :, -1]
+    return np.where(v[..., 3:] < 0, -v, v)
+
+
+def test_newton_eigenvector_matches_eigh(rng):
+    A = rng.standard_normal((500, 4, 4))
+    A = A + np.swapaxes(A, -1, -2)
+    np.testing.assert_allclose(linalg._newton_eigenvector(A), _eigh_top(A), atol=1e-9)
+
+
+def test_ill_separated_top_eigenvalue_falls_back_to_eigh(rng):
+    # A double top eigenvalue has no unique eigenvector; a nearly double one is solved by eigh.
+    Q, _ = np.linalg.qr(rng.standard_normal((100, 4, 4)))
+    gaps = np.array([1.0, 1.0 - 1e-9, 0.3, -0.5])
+    A = Q @ (gaps[:, None] * np.swapaxes(Q, -1, -2))
+    vector = linalg._newton_eigenvector(A)
+    np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", vector, _eigh_top(A))), 1, atol=1e-6)
+
+
+def test_determinant_and_adjugate_of_the_entry_arrays(rng):
+    A = rng.standard_normal((50, 4, 4))
+    A = A + np.swapaxes(A, -1, -2)
+    entries = {(i, j): A[:, i, j] for i, j in linalg._UPPER}
+    np.testing.assert_allclose(linalg._determinant(entries), np.linalg.det(A), rtol=1e-10)
+    adjugate = linalg._cofactor_columns(entries)
+    full = np.stack([np.stack([linalg._symmetric(adjugate, i, j) for j in range(4)], -1) for i in range(4)], -2)
+    np.testing.assert_allclose(full @ A, np.linalg.det(A)[:, None, None] * np.eye(4), atol=1e-9)
+
+
+def test_polish_converges_quadratically(rng):
+    model = rng.uniform(-1, 1, (64, 20, 3))
+    R = random_rotations(rng, (64,))
+    measured = model @ np.swapaxes(R, -1, -2)
+    H = np.swapaxes(model - model.mean(1, keepdims=True), -1, -2) @ (measured - measured.mean(1, keepdims=True))
+    exact = dualquat.rotation_to_quaternion(R)
+    off = np.stack([dualquat.rotation_to_quaternion(rotation_about(rng.standard_normal(3), 1e-4)) for _ in range(64)])
+    start = dualquat.multiply(exact, off)
+    once = linalg.polish_rotation(start, H)
+    twice = linalg.polish_rotation(once, H)
+    error = lambda q: rotation_error(dualquat.rotation_matrix(q), R).max()  # noqa: E731
+    assert error(start) > 5e-5
+    assert error(once) < 1e-7  # about the square of 1e-4
+    assert error(twice) < 3e-15
+
+
+@pytest.mark.parametrize("name", QUATERNION_METHODS)
+def test_newton_path_agrees_with_the_small_batch_path(rng, name):
+    # Large batches take the Newton path, single problems eigh: the answers agree to rounding.
+    model = rng.uniform(-1, 1, (200, 12, 3))
+    measured = apply(homogeneous(random_rotations(rng, (200,)), rng.uniform(-1, 1, (200, 3))), model)
+    measured = measured + 0.05 * rng.standard_normal(measured.shape)
+    estimator = estimators.get(name)
+    batched = estimator.estimate(model, measured)
+    for i in range(0, 200, 13):
+        np.testing.assert_allclose(batched[i], estimator.estimate(model[i], measured[i]), atol=1e-12)
+
+
+@pytest.mark.parametrize("batch", [(), (2000,)], ids=["single", "batched"])
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_accuracy_at_the_limit(rng, name, batch):
+    # Noise-free, well-conditioned data with coordinates of order 1: errors of a few 1e-15.
+    count = 2000 if batch else 200
+    errors, translation = [], []
+    if batch:
+        cases = [(rng.uniform(-1, 1, (*batch, 30, 3)), random_rotations(rng, batch), rng.uniform(-1, 1, (*batch, 3)))]
+    else:
+        cases = [(rng.uniform(-1, 1, (30, 3)), random_rotations(rng), rng.uniform(-1, 1, 3)) for _ in range(count)]
+    for model, R, t in cases:
+        T = estimators.get(name).estimate(model, apply(homogeneous(R, t), model))
+        errors.append(np.atleast_1d(rotation_error(T[..., :3, :3], R)))
+        translation.append(np.atleast_1d(np.linalg.norm(T[..., :3, 3] - t, axis=-1)))
+    errors, translation = np.concatenate(errors), np.concatenate(translation)
+    # The polished quaternion methods reach about 1e-15; LAPACK's SVD (arun-svd) and the orthonormal-matrix
+    # method stay within about 7e-15 (measured: 99th percentile 4-6e-15 for arun-svd).
+    typical = 2e-15 if name in QUATERNION_METHODS else 8e-15
+    assert np.quantile(errors, 0.99) < typical and errors.max() < 1.5e-14, (np.quantile(errors, 0.99), errors.max())
+    assert np.quantile(translation, 0.99) < typical and translation.max() < 1.5e-14
+
+
+def test_moments_shift_only_problems_far_from_the_origin(rng):
+    model = rng.uniform(-1, 1, (3, 10, 3))
+    measured = model + [[[0.5, 0, 0]], [[1e6, 0, 0]], [[0, 0, 0]]]
+    moments = Moments.of(estimators.validate(model, measured))
+    np.testing.assert_array_equal(moments.measured_origin[[0, 2]], 0)
+    np.testing.assert_allclose(moments.measured_origin[1], measured[1].mean(0), rtol=1e-12)
+
+
+def test_overflowing_coordinates_are_rejected():
+    model = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]) * 1e200
+    with pytest.raises(InvalidInputError, match="too large"):
+        estimators.get("dq").estimate(model, model)
