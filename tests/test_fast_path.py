@@ -94,7 +94,7 @@ def test_accuracy_at_the_limit(rng, name, batch):
 
 def test_moments_shift_only_problems_far_from_the_origin(rng):
     model = rng.uniform(-1, 1, (3, 10, 3))
-    measured = model + [[[0.5, 0, 0]], [[1e6, 0, 0]], [[0, 0, 0]]]
+    measured = model + np.array([[[0.5, 0, 0]], [[1e6, 0, 0]], [[0, 0, 0]]])
     moments = Moments.of(estimators.validate(model, measured))
     np.testing.assert_array_equal(moments.measured_origin[[0, 2]], 0)
     np.testing.assert_allclose(moments.measured_origin[1], measured[1].mean(0), rtol=1e-12)
