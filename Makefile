@@ -28,5 +28,18 @@ check: setup
 reproduce: setup
 	$(BIN)/rigidbench reproduce
 
+# Speed, with pytest-benchmark: every estimator beside its peers in one run (not part of `make test`).
+BENCH = $(BIN)/python -m pytest tests/benchmarks --benchmark-only -q
+
+bench: setup
+	$(BENCH) --benchmark-json=results/benchmarks.json
+	$(BIN)/rigidbench bench-report results/benchmarks.json --out results/benchmarks.md
+
+# Compare a fresh run with the committed one; exits 1 on a regression beyond the noise band.
+bench-compare: setup
+	mkdir -p .benchmarks
+	$(BENCH) --benchmark-json=.benchmarks/current.json
+	$(BIN)/rigidbench bench-compare results/benchmarks.json .benchmarks/current.json
+
 clean:
 	rm -rf $(VENV) .pytest_cache .benchmarks

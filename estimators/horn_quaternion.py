@@ -18,6 +18,25 @@ REFERENCE = (
 )
 
 
+def horn_matrix(S: np.ndarray) -> np.ndarray:
+    """Horn's N (scalar first) from M's entries S_ab = sum x'_a y'_b (Sec. 4), for S of shape (..., 3, 3)."""
+    Sxx, Sxy, Sxz = S[..., 0, 0], S[..., 0, 1], S[..., 0, 2]
+    Syx, Syy, Syz = S[..., 1, 0], S[..., 1, 1], S[..., 1, 2]
+    Szx, Szy, Szz = S[..., 2, 0], S[..., 2, 1], S[..., 2, 2]
+    return np.stack(
+        [
+            np.stack([Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx], -1),
+            np.stack([Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz], -1),
+            np.stack([Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy], -1),
+            np.stack([Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz], -1),
+        ],
+        -2,
+    )
+
+
+_N_BASIS = horn_matrix(np.eye(9).reshape(3, 3, 3, 3))  # N for S = e_a e_b^T, indexed [a, b]
+
+
 @register(
     "horn-quaternion",
     summary="Horn's unit quaternion: eigenvector of the 4x4 symmetric matrix N built from the centred data",
@@ -32,17 +51,6 @@ def solve(m: Moments) -> np.ndarray:
     Direction pairs add to M as centred point pairs do.
     """
     S = m.centred_cross + m.direction_cross
-    Sxx, Sxy, Sxz = S[..., 0, 0], S[..., 0, 1], S[..., 0, 2]
-    Syx, Syy, Syz = S[..., 1, 0], S[..., 1, 1], S[..., 1, 2]
-    Szx, Szy, Szz = S[..., 2, 0], S[..., 2, 1], S[..., 2, 2]
-    N = np.stack(
-        [
-            np.stack([Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx], -1),
-            np.stack([Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz], -1),
-            np.stack([Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy], -1),
-            np.stack([Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz], -1),
-        ],
-        -2,
-    )
+    N = np.tensordot(S, _N_BASIS, axes=([-2, -1], [0, 1]))  # N is linear in S: one product for any batch
     R = dualquat.rotation_matrix(rotation_quaternion(N, S, scalar_first=True))
     return homogeneous(R, m.translation(R))

@@ -126,7 +126,8 @@ def validate(
         raise InvalidInputError("give model_directions and measured_directions together, or neither")
     if direction_weights is not None and model_directions is None:
         raise InvalidInputError("direction_weights were given without directions")
-    if model_directions is not None:
+    has_directions = model_directions is not None
+    if has_directions:
         if not supports_directions:
             raise InvalidInputError(f"{estimator} takes points only; it does not accept direction features")
         model_dirs = _vectors(model_directions, "model_directions")
@@ -136,28 +137,27 @@ def validate(
                 f"model_directions and measured_directions must pair up: {model_dirs.shape[-2]} model "
                 f"but {measured_dirs.shape[-2]} measured directions"
             )
+        arrays = {
+            "model_points": model,
+            "measured_points": measured,
+            "model_directions": model_dirs,
+            "measured_directions": measured_dirs,
+        }
     else:
-        model_dirs = measured_dirs = np.zeros((*model.shape[:-2], 0, 3))
-
-    arrays = {
-        "model_points": model,
-        "measured_points": measured,
-        "model_directions": model_dirs,
-        "measured_directions": measured_dirs,
-    }
+        arrays = {"model_points": model, "measured_points": measured}
     try:
         batch_shape = np.broadcast_shapes(*(a.shape[:-2] for a in arrays.values()))
     except ValueError:
         shapes = ", ".join(f"{k} {v.shape}" for k, v in arrays.items())
         raise InvalidInputError(f"the leading (batch) dimensions do not broadcast: {shapes}") from None
     for name, array in arrays.items():
-        arrays[name] = np.broadcast_to(array, batch_shape + array.shape[-2:])
+        if array.shape[:-2] != batch_shape:
+            arrays[name] = np.broadcast_to(array, batch_shape + array.shape[-2:])
+    if not has_directions:
+        arrays["model_directions"] = arrays["measured_directions"] = np.zeros((*batch_shape, 0, 3))
     # Points are checked for NaN and infinity through their moments (`Moments.of`), which saves a pass over
-    # large clouds; directions get their unit-length check below, which a NaN fails too.
-    for name in ("model_directions", "measured_directions"):
-        _require_finite(arrays[name], name, batch_shape)
-
-    n_points, n_directions = model.shape[-2], model_dirs.shape[-2]
+    # large clouds; directions are checked here, then for unit length.
+    n_points, n_directions = model.shape[-2], arrays["model_directions"].shape[-2]
     point_w = _weights(point_weights, "point_weights", n_points, batch_shape)
     direction_w = _weights(direction_weights, "direction_weights", n_directions, batch_shape)
     if not supports_weights:
@@ -168,15 +168,16 @@ def validate(
                     f"{batch_location(uneven, batch_shape)}{estimator} does not support weights; "
                     f"{name} must be equal within each problem"
                 )
-
-    for name in ("model_directions", "measured_directions"):
-        lengths = np.linalg.norm(arrays[name], axis=-1)
-        off_unit = (np.abs(lengths - 1) > DIRECTION_UNIT_TOLERANCE).any(axis=-1)
-        if off_unit.any():
-            raise InvalidInputError(
-                f"{batch_location(off_unit, batch_shape)}{name} must be unit vectors (|n| within "
-                f"{DIRECTION_UNIT_TOLERANCE:g} of 1); normalise them first"
-            )
+    if has_directions:
+        for name in ("model_directions", "measured_directions"):
+            _require_finite(arrays[name], name, batch_shape)
+            squared = np.einsum("...i,...i->...", arrays[name], arrays[name])
+            off_unit = (np.abs(np.sqrt(squared) - 1) > DIRECTION_UNIT_TOLERANCE).any(axis=-1)
+            if off_unit.any():
+                raise InvalidInputError(
+                    f"{batch_location(off_unit, batch_shape)}{name} must be unit vectors (|n| within "
+                    f"{DIRECTION_UNIT_TOLERANCE:g} of 1); normalise them first"
+                )
     return Problem(
         point_weights=point_w, direction_weights=direction_w, unit_point_weights=point_weights is None, **arrays
     )

@@ -69,6 +69,29 @@ def _diff(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_report(args: argparse.Namespace) -> int:
+    from . import benchmarks
+
+    print(f"wrote {benchmarks.write_report(args.json, args.out)}")
+    return 0
+
+
+def _bench_compare(args: argparse.Namespace) -> int:
+    from . import benchmarks
+
+    lines, regressions = benchmarks.compare(args.baseline, args.current, args.band)
+    print("\n".join(lines))
+    if regressions:
+        print(
+            f"\n{len(regressions)} benchmark(s) slower than the baseline by more than {args.band:.0%}, "
+            "relative to the cross-covariance matmul of their own run",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"\nno regression beyond the {args.band:.0%} noise band")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
@@ -100,6 +123,18 @@ def parser() -> argparse.ArgumentParser:
         help="configs declaring the tables and tolerances (default: experiments/configs/)",
     )
     diff.set_defaults(run=_diff)
+
+    from .benchmarks import NOISE_BAND
+
+    report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")
+    report.add_argument("json", type=Path)
+    report.add_argument("--out", type=Path, default=RESULTS_DIR / "benchmarks.md")
+    report.set_defaults(run=_bench_report)
+    compare = commands.add_parser("bench-compare", help="flag benchmarks that regressed against a baseline run")
+    compare.add_argument("baseline", type=Path)
+    compare.add_argument("current", type=Path)
+    compare.add_argument("--band", type=float, default=NOISE_BAND, help="noise band (default: %(default)s)")
+    compare.set_defaults(run=_bench_compare)
     return top
 
 

@@ -281,6 +281,29 @@ def affine_fit(samples: np.ndarray, seconds: np.ndarray) -> tuple[float, float, 
     return float(fixed), float(per_sample), float(deviation)
 
 
+def benchmarks_section(ctx: _Context) -> str:
+    from . import benchmarks
+
+    path = ctx.results_dir / "benchmarks.json"
+    if not path.is_file():
+        return "## Speed against peers\n\n_No benchmark results in the results folder: run `make bench`._\n"
+    frame, _ = benchmarks.load(path)
+    table, met, checked = benchmarks.targets_table(frame)
+    return "\n".join(
+        [
+            "## Speed against peers",
+            "",
+            f"From `make bench` (pytest-benchmark, every estimator beside open3d, scipy and plain numpy in one run; "
+            f"full tables in [{ctx.link('benchmarks.md')}]({ctx.link('benchmarks.md')})). {met} of {checked} "
+            "target checks are met:",
+            "",
+            table,
+            "",
+            benchmarks.WHY,
+        ]
+    )
+
+
 def environment_section(ctx: _Context) -> str:
     lines = ["## Environment", ""]
     for name in ("table3", "fig4"):
@@ -316,7 +339,13 @@ def feeder_section(ctx: _Context) -> str:
     )
 
 
-SECTIONS: list[Callable[[_Context], str]] = [feeder_section, table3_section, fig4_section, environment_section]
+SECTIONS: list[Callable[[_Context], str]] = [
+    feeder_section,
+    table3_section,
+    fig4_section,
+    benchmarks_section,
+    environment_section,
+]
 
 
 def render(results_dir: Path, paper_dir: Path) -> str:

@@ -10,3 +10,10 @@ settings.load_profile("rigidbench")
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
+
+
+def pytest_ignore_collect(collection_path, config):
+    # The speed benchmarks run with `make bench` (pytest --benchmark-only), not with the tests.
+    if "benchmarks" in collection_path.parts and not config.getoption("benchmark_only", default=False):
+        return True
+    return None

@@ -1,0 +1,193 @@
+"""Benchmark tables from pytest-benchmark JSON: per-problem times, the performance targets, baseline comparison.
+
+Every figure is a ratio between benchmarks of one run on one machine, so targets do not depend on how fast
+the machine is, and a comparison with a baseline run normalises each time by a reference of its own run.
+"""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+BUILT_INS = ("arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion")
+NOISE_BAND = 0.30
+"""bench-compare flags a benchmark whose time relative to its run's reference grew by more than this."""
+
+
+def load(path: Path) -> tuple[pd.DataFrame, dict]:
+    """(one row per benchmark: scenario, n, subject, problems, median_s, per_problem_s; machine info)."""
+    document = json.loads(Path(path).read_text())
+    rows = []
+    for bench in document["benchmarks"]:
+        info = bench["extra_info"]
+        rows.append({
+            "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
+            "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
+            "name": bench["fullname"],
+        })  # fmt: skip
+    return pd.DataFrame(rows), document.get("machine_info", {})
+
+
+def _time(frame: pd.DataFrame, scenario: str, n: int, subject: str) -> float:
+    row = frame[(frame.scenario == scenario) & (frame.n == n) & (frame.subject == subject)]
+    return float(row.per_problem_s.iloc[0]) if len(row) else float("nan")
+
+
+@dataclass(frozen=True)
+class Target:
+    description: str
+    scenario: str
+    n: int
+    reference: str | None  # peer or reference subject; None for an absolute bound
+    bound: float  # estimator / reference must be at most this (or the time itself, in seconds)
+
+    def value(self, frame: pd.DataFrame, estimator: str) -> float:
+        time = _time(frame, self.scenario, self.n, estimator)
+        return time if self.reference is None else time / _time(frame, self.scenario, self.n, self.reference)
+
+
+TARGETS = [
+    Target("batch of 10,000 at N = 30: at most 1 us per problem", "batch", 30, None, 1e-6),
+    Target(
+        "batch of 10,000 at N = 30: at most 8x the batched cross-covariance matmul", "batch", 30, "batched A.T @ B", 8.0
+    ),
+    Target(
+        "batch of 10,000 at N = 30: at least 4x faster than open3d called per problem",
+        "batch",
+        30,
+        "open3d, one call per problem",
+        0.25,
+    ),
+    Target("single problem at N = 30: at most half a plain numpy SVD fit", "single", 30, "plain numpy SVD", 0.5),
+    Target(
+        "single problem at N = 100,000: at least 2x faster than open3d with the numpy conversion",
+        "single",
+        100_000,
+        "open3d + conversion",
+        0.5,
+    ),
+    Target("single problem at N = 100,000: not slower than open3d's fit alone", "single", 100_000, "open3d", 1.0),
+    Target("single problem at N = 1,000,000: at most 2x one A.T @ B", "single", 1_000_000, "A.T @ B", 2.0),
+]
+
+
+def _microseconds(seconds: float) -> str:
+    return "-" if pd.isna(seconds) else f"{seconds * 1e6:,.2f}" if seconds < 1e-4 else f"{seconds * 1e6:,.0f}"
+
+
+def _table(frame: pd.DataFrame) -> str:
+    lines = ["| " + " | ".join(frame.columns) + " |", "| " + " | ".join("---" for _ in frame.columns) + " |"]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def times_table(frame: pd.DataFrame, scenario: str) -> str:
+    """Per-problem median times in microseconds: one row per subject, one column per size."""
+    part = frame[frame.scenario == scenario]
+    pivot = part.pivot_table(index="subject", columns="n", values="per_problem_s", aggfunc="first")
+    order = [s for s in BUILT_INS if s in pivot.index] + sorted(s for s in pivot.index if s not in BUILT_INS)
+    pivot = pivot.loc[order]
+    table = pd.DataFrame({"subject": [f"`{s}`" if s in BUILT_INS else s for s in pivot.index]})
+    for n in pivot.columns:
+        table[f"N = {n:,}"] = [_microseconds(v) for v in pivot[n]]
+    return _table(table)
+
+
+def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
+    """(markdown, targets met, targets checked) over every built-in estimator."""
+    rows, met, checked = [], 0, 0
+    for target in TARGETS:
+        cells = [target.description]
+        for name in BUILT_INS:
+            value = target.value(frame, name)
+            if pd.isna(value):
+                cells.append("not measured")
+                continue
+            checked += 1
+            ok = value <= target.bound
+            met += ok
+            shown = f"{value * 1e6:.2f} us" if target.reference is None else f"{value:.2f}x"
+            cells.append(f"{shown} {'met' if ok else f'missed ({value / target.bound:.1f}x over)'}")
+        rows.append(cells)
+    return _table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in BUILT_INS)])), met, checked
+
+
+WHY = """\
+Why the misses happen, where they do:
+- A single small problem costs a fixed overhead of roughly a hundred numpy calls (validation, moments, the
+  solve, assembling T) of about a microsecond each. A plain SVD fit does a dozen calls and no validation, and
+  open3d does one compiled call. Closing that gap needs compiled code for the whole pipeline, not a faster
+  solver.
+- In a batch, `arun-svd` and `horn-orthonormal` call LAPACK once per problem (`svd`, `eigh` of a 3x3);
+  the quaternion methods avoid that with the Newton-adjugate solve and reach about 1 us per problem, but
+  open3d's per-call cost without the numpy conversion (about 2 us at N = 30) is within a factor of 2-3.
+"""
+
+
+def render(frame: pd.DataFrame, machine: dict) -> str:
+    """The Markdown of results/benchmarks.md."""
+    targets, met, checked = targets_table(frame)
+    cpu = machine.get("cpu", {}).get("brand_raw", machine.get("processor", "unknown CPU"))
+    return "\n".join(
+        [
+            "# Benchmarks",
+            "",
+            "_Written by `rigidbench bench-report` from `results/benchmarks.json` (`make bench`); medians of "
+            "pytest-benchmark rounds, all measured in one run._",
+            "",
+            f"Machine: {cpu}, {machine.get('cpu', {}).get('count', '?')} CPUs, Python "
+            f"{machine.get('python_version', '?')}.",
+            "",
+            "## Targets",
+            "",
+            f"{met} of {checked} target checks met.",
+            "",
+            targets,
+            "",
+            WHY,
+            "## Single problem: microseconds per call",
+            "",
+            times_table(frame, "single"),
+            "",
+            "## Batches of 10,000 problems: microseconds per problem",
+            "",
+            "open3d has no batched fit: it is timed over 1,000 calls, one per problem.",
+            "",
+            times_table(frame, "batch"),
+            "",
+        ]
+    )
+
+
+def write_report(json_path: Path, markdown_path: Path) -> Path:
+    from .results import write_atomically
+
+    frame, machine = load(json_path)
+    write_atomically(markdown_path, render(frame, machine))
+    return markdown_path
+
+
+def _normalised(frame: pd.DataFrame) -> pd.Series:
+    """Each benchmark's time over its run's reference of the same scenario and size."""
+    reference = {"single": "A.T @ B", "batch": "batched A.T @ B"}
+    values = {}
+    for row in frame.itertuples():
+        values[row.name] = row.per_problem_s / _time(frame, row.scenario, row.n, reference[row.scenario])
+    return pd.Series(values)
+
+
+def compare(baseline: Path, current: Path, band: float = NOISE_BAND) -> tuple[list[str], list[str]]:
+    """(a line per benchmark, the regressions): time relative to the run's reference, baseline vs current."""
+    old, new = _normalised(load(baseline)[0]), _normalised(load(current)[0])
+    lines, regressions = [], []
+    for name in sorted(set(old.index) & set(new.index)):
+        change = new[name] / old[name] - 1
+        flag = change > band
+        line = f"{'REGRESSION' if flag else 'ok':<10} {change:+7.1%}  {name}"
+        lines.append(line)
+        if flag:
+            regressions.append(line)
+    missing = sorted(set(old.index) ^ set(new.index))
+    lines += [f"{'only in one run':<10}          {name}" for name in missing]
+    return lines, regressions

@@ -1,0 +1,145 @@
+"""Speed of every built-in estimator beside its peers, measured in one run (`make bench`).
+
+Each benchmark records what it timed in `extra_info` (scenario, size, subject, problems per call), from
+which `rigidbench bench-report` writes per-problem times and the ratios the performance targets name.
+"""
+
+import numpy as np
+import open3d as o3d
+import pytest
+from scipy.spatial.transform import Rotation
+
+import estimators
+from estimators.geometry import apply, homogeneous, random_rotations
+
+BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+SINGLE_SIZES = [3, 30, 1_000, 100_000, 1_000_000]
+BATCH = 10_000
+BATCH_SIZES = [5, 30]
+OPEN3D_BATCH_SAMPLE = 1_000  # open3d is called once per problem; timing 1,000 of them gives the per-problem cost
+
+
+def _problem(n: int, batch: tuple[int, ...] = (), seed: int = 0):
+    rng = np.random.default_rng(seed)
+    model = rng.uniform(-1, 1, (*batch, n, 3))
+    T = homogeneous(random_rotations(rng, batch), rng.uniform(-1, 1, (*batch, 3)))
+    return model, apply(T, model) + 0.01 * rng.standard_normal(model.shape)
+
+
+def _record(benchmark, scenario: str, n: int, subject: str, problems: int = 1) -> None:
+    benchmark.extra_info.update(scenario=scenario, n=n, subject=subject, problems=problems)
+
+
+def _open3d_inputs(model, measured):
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(measured))
+    pairs = o3d.utility.Vector2iVector(np.repeat(np.arange(len(model), dtype=np.int32)[:, None], 2, axis=1))
+    return source, target, pairs
+
+
+POINT_TO_POINT = o3d.pipelines.registration.TransformationEstimationPointToPoint()
+
+
+def plain_svd_fit(model, measured):
+    """The reference of the single-problem target: centre, H = A.T @ B, SVD, reflection fix."""
+    a, b = model - model.mean(0), measured - measured.mean(0)
+    U, _, Vt = np.linalg.svd(a.T @ b)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return R, measured.mean(0) - R @ model.mean(0)
+
+
+def scipy_kabsch(model, measured):
+    c0, c = model.mean(0), measured.mean(0)
+    rotation, _ = Rotation.align_vectors(measured - c, model - c0)
+    return rotation.as_matrix(), c - rotation.apply(c0)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_single_estimator(benchmark, name, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, name)
+    T = benchmark(estimators.get(name).estimate, model, measured)
+    assert T.shape == (4, 4)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+def test_single_open3d(benchmark, n):
+    model, measured = _problem(n)
+    inputs = _open3d_inputs(model, measured)
+    _record(benchmark, "single", n, "open3d")
+    T = benchmark(POINT_TO_POINT.compute_transformation, *inputs)
+    assert np.asarray(T).shape == (4, 4)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+def test_single_open3d_with_conversion(benchmark, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, "open3d + conversion")
+    T = benchmark(lambda: POINT_TO_POINT.compute_transformation(*_open3d_inputs(model, measured)))
+    assert np.asarray(T).shape == (4, 4)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+def test_single_scipy_align_vectors(benchmark, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, "scipy align_vectors")
+    R, _ = benchmark(scipy_kabsch, model, measured)
+    assert R.shape == (3, 3)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+def test_single_plain_numpy_svd(benchmark, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, "plain numpy SVD")
+    R, _ = benchmark(plain_svd_fit, model, measured)
+    assert R.shape == (3, 3)
+
+
+@pytest.mark.parametrize("n", SINGLE_SIZES)
+def test_single_cross_covariance(benchmark, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, "A.T @ B")
+    H = benchmark(lambda: model.T @ measured)
+    assert H.shape == (3, 3)
+
+
+@pytest.mark.parametrize("n", BATCH_SIZES)
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_batch_estimator(benchmark, name, n):
+    model, measured = _problem(n, (BATCH,))
+    _record(benchmark, "batch", n, name, BATCH)
+    T = benchmark(estimators.get(name).estimate, model, measured)
+    assert T.shape == (BATCH, 4, 4)
+
+
+@pytest.mark.parametrize("n", BATCH_SIZES)
+def test_batch_cross_covariance(benchmark, n):
+    model, measured = _problem(n, (BATCH,))
+    _record(benchmark, "batch", n, "batched A.T @ B", BATCH)
+    H = benchmark(lambda: np.swapaxes(model, -1, -2) @ measured)
+    assert H.shape == (BATCH, 3, 3)
+
+
+@pytest.mark.parametrize("n", BATCH_SIZES)
+def test_batch_open3d_per_problem(benchmark, n):
+    model, measured = _problem(n, (OPEN3D_BATCH_SAMPLE,))
+    inputs = [_open3d_inputs(model[i], measured[i]) for i in range(OPEN3D_BATCH_SAMPLE)]
+    _record(benchmark, "batch", n, "open3d, one call per problem", OPEN3D_BATCH_SAMPLE)
+    results = benchmark(lambda: [POINT_TO_POINT.compute_transformation(*args) for args in inputs])
+    assert len(results) == OPEN3D_BATCH_SAMPLE
+
+
+@pytest.mark.parametrize("n", BATCH_SIZES)
+def test_batch_open3d_with_conversion(benchmark, n):
+    model, measured = _problem(n, (OPEN3D_BATCH_SAMPLE,))
+    _record(benchmark, "batch", n, "open3d + conversion, one call per problem", OPEN3D_BATCH_SAMPLE)
+
+    def fit_all():
+        return [
+            POINT_TO_POINT.compute_transformation(*_open3d_inputs(model[i], measured[i]))
+            for i in range(OPEN3D_BATCH_SAMPLE)
+        ]
+
+    assert len(benchmark(fit_all)) == OPEN3D_BATCH_SAMPLE

@@ -1,0 +1,67 @@
+"""The benchmark report and baseline comparison, on pytest-benchmark JSON written here."""
+
+import json
+
+import pytest
+
+from experiments import benchmarks
+from experiments.cli import main
+
+
+def _bench(scenario, n, subject, median, problems=1):
+    return {
+        "fullname": f"tests/benchmarks/test_speed.py::{scenario}[{subject}-{n}]",
+        "extra_info": {"scenario": scenario, "n": n, "subject": subject, "problems": problems},
+        "stats": {"median": median},
+    }
+
+
+def _document(scale=1.0, dq_batch=0.9e-2):
+    rows = [
+        _bench("batch", 30, "batched A.T @ B", 0.13e-2 * scale, 10_000),
+        _bench("batch", 30, "open3d, one call per problem", 2.3e-3 * scale, 1_000),
+        _bench("single", 30, "plain numpy SVD", 25e-6 * scale),
+        _bench("single", 30, "A.T @ B", 1e-6 * scale),
+        _bench("single", 30, "dq", 100e-6 * scale),
+        _bench("batch", 30, "dq", dq_batch * scale, 10_000),
+    ]
+    return {
+        "benchmarks": rows,
+        "machine_info": {"cpu": {"brand_raw": "Test CPU", "count": 2}, "python_version": "3.11"},
+    }
+
+
+def _write(tmp_path, name, document):
+    path = tmp_path / name
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_targets_are_ratios_within_one_run(tmp_path):
+    frame, _ = benchmarks.load(_write(tmp_path, "a.json", _document()))
+    batch = benchmarks.TARGETS[0]
+    assert batch.value(frame, "dq") == pytest.approx(0.9e-6)
+    matmul = benchmarks.TARGETS[1]
+    assert matmul.value(frame, "dq") == pytest.approx(0.9 / 0.13)
+    single = benchmarks.TARGETS[3]
+    assert single.value(frame, "dq") == pytest.approx(4.0)
+
+
+def test_report_says_met_and_missed(tmp_path):
+    path = _write(tmp_path, "a.json", _document())
+    out = tmp_path / "benchmarks.md"
+    assert main(["bench-report", str(path), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "0.90 us met" in text  # batch per problem <= 1 us
+    assert "4.00x missed (8.0x over)" in text  # single N = 30 against half a plain SVD fit
+    assert "Test CPU" in text and "not measured" in text
+
+
+def test_compare_normalises_by_the_runs_own_reference(tmp_path, capsys):
+    baseline = _write(tmp_path, "base.json", _document())
+    slower_machine = _write(tmp_path, "slow.json", _document(scale=3.0))
+    assert main(["bench-compare", str(baseline), str(slower_machine)]) == 0  # everything 3x: no regression
+    regressed = _write(tmp_path, "regressed.json", _document(dq_batch=1.5e-2))
+    assert main(["bench-compare", str(baseline), str(regressed)]) == 1
+    out = capsys.readouterr()
+    assert "REGRESSION" in out.out and "batch[dq-30]" in out.out and "30%" in out.err
