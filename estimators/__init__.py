@@ -11,9 +11,9 @@ instead of returning a wrong answer.
 
 # The built-in estimators register themselves on import.
 from . import arun_svd, dq, faugeras_hebert, horn_orthonormal, horn_quaternion  # noqa: F401
-from .errors import DegenerateInputError, InvalidInputError
+from .errors import DegenerateInputError, InvalidInputError, PluginUnavailableError
 from .problem import Moments, Problem, validate
-from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register
+from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register, unavailable
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -21,9 +21,11 @@ __all__ = [
     "Estimator",
     "InvalidInputError",
     "Moments",
+    "PluginUnavailableError",
     "Problem",
     "get",
     "names",
     "register",
+    "unavailable",
     "validate",
 ]

@@ -9,6 +9,10 @@ class DegenerateInputError(ValueError):
     """The features are well formed but do not determine a unique rigid transform."""
 
 
+class PluginUnavailableError(ImportError):
+    """Raised by a plugin whose library is not installed: the registry skips it without a warning."""
+
+
 def batch_location(bad, batch_shape: tuple[int, ...]) -> str:
     """'problem (i, j) of a batch of shape (..): ' for the first True in `bad`, or '' when unbatched."""
     import numpy as np

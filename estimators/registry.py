@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .errors import PluginUnavailableError
 from .problem import Problem, require_determined, validate
 
 ENTRY_POINT_GROUP = "rigidbench.estimators"
@@ -87,6 +88,7 @@ class _Registry:
     def __init__(self) -> None:
         self._estimators: dict[str, Estimator] = {}
         self._entry_points_loaded = False
+        self.unavailable: dict[str, str] = {}  # plugin name -> why its library is missing
 
     def add(self, estimator: Estimator) -> None:
         existing = self._estimators.get(estimator.name)
@@ -107,6 +109,9 @@ class _Registry:
             try:
                 target = entry_point.load()
                 estimator = as_estimator(target, entry_point.name, origin=origin)
+            except PluginUnavailableError as error:
+                self.unavailable[entry_point.name] = str(error)
+                continue
             except Exception as error:
                 warnings.warn(
                     f"rigidbench: skipping estimator plugin {origin}: {type(error).__name__}: {error}",
@@ -206,6 +211,12 @@ def register(name: str, **metadata_overrides: Any) -> Callable[[Any], Any]:
 def names() -> list[str]:
     """The sorted names of all registered estimators (entry points load on first use)."""
     return REGISTRY.names()
+
+
+def unavailable() -> dict[str, str]:
+    """Plugins skipped because their library is not installed, with the reason each gave."""
+    REGISTRY.names()
+    return dict(REGISTRY.unavailable)
 
 
 def get(name: str) -> Estimator:

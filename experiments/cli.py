@@ -16,6 +16,8 @@ def _list(args: argparse.Namespace) -> int:
         print(f"{name:<18} {estimator.summary}")
         print(f"{'':<18} [{features}; {estimator.origin}]")
         print(f"{'':<18} {estimator.reference}")
+    for name, reason in sorted(estimators.unavailable().items()):
+        print(f"{name:<18} (not available: {reason})")
     return 0
 
 

@@ -122,3 +122,17 @@ def test_property_arbitrary_point_sets_either_fit_or_are_rejected(points, seed):
         except estimators.DegenerateInputError:
             continue
         np.testing.assert_allclose(apply(T, model), measured, atol=1e-6 * (1 + np.abs(model).max()))
+
+
+@pytest.mark.parametrize("peer", ["open3d-umeyama", "scipy-kabsch", "evo-umeyama"])
+def test_peers_agree_with_the_built_ins(rng, peer):
+    inputs = _noisy_problem(rng, n=20, batch=(30,))
+    del inputs["point_weights"]
+    reference = estimators.get("arun-svd").estimate(**inputs)
+    assert _scaled_difference(estimators.get(peer).estimate(**inputs), reference) < 1e-10
+
+
+def test_scipy_peer_agrees_with_directions_mixed(rng):
+    inputs = _noisy_problem(rng, n=6, n_directions=6, noise=0.3, batch=(20,))
+    reference = estimators.get("dq").estimate(**inputs)
+    assert _scaled_difference(estimators.get("scipy-kabsch").estimate(**inputs), reference) < 1e-10

@@ -106,3 +106,18 @@ def test_separately_installed_package_is_listed_and_checked(tmp_path):
     checked = _rigidbench("check", "kabsch-example", pythonpath=site)
     assert checked.returncode == 0, checked.stdout + checked.stderr
     assert "PASS kabsch-example check_rejects_directions" in checked.stdout
+
+
+def test_list_shows_the_peer_plugins(capsys):
+    # open3d, scipy and evo are installed in the test environment, so all three peers are registered.
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("open3d-umeyama", "scipy-kabsch", "evo-umeyama"):
+        assert f"\n{name} " in "\n" + out
+    assert "entry point 'open3d-umeyama' = estimators.peers:Open3DUmeyama (package rigidbench)" in out
+
+
+@pytest.mark.parametrize("name", ["open3d-umeyama", "scipy-kabsch", "evo-umeyama"])
+def test_check_passes_for_each_peer(capsys, name):
+    assert main(["check", name]) == 0
+    assert "FAIL" not in capsys.readouterr().out

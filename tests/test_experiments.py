@@ -105,8 +105,10 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
     ]
     three = table[table.n_samples == 3]
     assert (three.n_points == 3).all() and (three.n_directions == 0).all()
-    thirty = table[table.n_samples == 30]
-    assert (thirty.n_points == 15).all() and (thirty.n_directions == 15).all()
+    thirty = table[table.n_samples == 30].set_index("estimator")
+    for name, row in thirty.iterrows():
+        expected = (15, 15) if estimators.get(name).supports_directions else (30, 0)  # points-only: all points
+        assert (row.n_points, row.n_directions) == expected, name
     assert (table.median_s > 0).all() and (table.per_problem_batched_s > 0).all()
     svg = (reproduced / "fig4.svg").read_text()
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg

@@ -153,3 +153,19 @@ def test_plugin_claiming_a_built_in_name_is_an_error(fresh_registry, plugin_modu
     plugins["dq"] = "fake_plugins:Fit"
     with pytest.raises(ValueError, match=r"'dq': .*_plain_fit and entry point 'dq' = fake_plugins:Fit"):
         estimators.names()
+
+
+def test_plugin_whose_library_is_missing_is_skipped_quietly(fresh_registry, tmp_path, monkeypatch):
+    _, plugins = fresh_registry
+    (tmp_path / "needs_library.py").write_text(
+        "from estimators import PluginUnavailableError\n"
+        "class Fit:\n"
+        "    def __init__(self):\n"
+        "        raise PluginUnavailableError('somelib is not installed; pip install somelib')\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    plugins["needs-somelib"] = "needs_library:Fit"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert estimators.names() == []
+    assert estimators.unavailable() == {"needs-somelib": "somelib is not installed; pip install somelib"}
