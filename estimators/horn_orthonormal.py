@@ -7,11 +7,14 @@ error of eps l1 that would leave the columns off unit length. The third column s
 eps sqrt(l1 / l3), and the product is a reflection when det M < 0, so when l3 <= RANK_TWO_RATIO l1 or
 det M <= 0 the solver uses HHN's rank-two form: R u_i = M u_i / sqrt(l_i) for i = 1, 2 and
 R (u1 x u2) = R u1 x R u2, the proper rotation closest to M. It is exact for any M with l2 > 0 and equals
-Umeyama's reflection-corrected answer when det M < 0.
+Umeyama's reflection-corrected answer when det M < 0. Because M^T M squares the condition number, the method
+cannot resolve nearly collinear features that SVD still handles; it raises DegenerateInputError for them
+(RESOLVABLE_RATIO) rather than return a rotation that is off by degrees.
 """
 
 import numpy as np
 
+from .errors import DegenerateInputError, batch_location
 from .geometry import homogeneous
 from .problem import Moments
 from .registry import register
@@ -23,6 +26,10 @@ REFERENCE = (
 
 RANK_TWO_RATIO = 1e-4
 """Below this l3 / l1 the third column of M S^-1 would point wrong by more than about 100 eps."""
+
+RESOLVABLE_RATIO = 1e-10
+"""Below this l2 / l1 eigh of M^T M cannot resolve u2 to better than about 1e-6 rad (eps l1 / l2): the
+method itself cannot solve the problem, even where the data determine it, so it refuses."""
 
 
 @register(
@@ -40,6 +47,13 @@ def solve(m: Moments) -> np.ndarray:
     images = M @ U
     roots = np.linalg.norm(images, axis=-2, keepdims=True)  # sqrt(l_i) = |M u_i|
     columns = images / np.maximum(roots, np.finfo(float).tiny)  # R u_i for each i
+    unresolvable = eigenvalues[..., 1] <= RESOLVABLE_RATIO * eigenvalues[..., 0]
+    if unresolvable.any():
+        raise DegenerateInputError(
+            f"{batch_location(unresolvable, unresolvable.shape)}the features are too close to collinear for the "
+            "orthonormal-matrix method: M^T M squares their condition number, so its second eigenvector is "
+            "rounding noise. Use arun-svd or a quaternion method for such data."
+        )
     full_rank = (eigenvalues[..., 2] > RANK_TWO_RATIO * eigenvalues[..., 0]) & (np.linalg.det(M) > 0)
     u3 = np.cross(U[..., :, 0], U[..., :, 1])
     rank_two_u = np.stack([U[..., :, 0], U[..., :, 1], u3], -1)

@@ -22,10 +22,11 @@ DIRECTION_UNIT_TOLERANCE = 1e-6
 SUSPICIOUS = 1e-3
 """Problems whose cross-covariance has s2 / s1 below this get the full degeneracy check of each side."""
 
-DEGENERACY_TOLERANCE = 1e-12
+DEGENERACY_TOLERANCE = 1e-10
 """A feature set is degenerate (rotation undetermined) when the second invariant of its scatter, roughly the
-ratio of the second-largest to the largest eigenvalue, is at most this. At that ratio rounding alone already
-moves the rotation about the dominant axis by about 1e-4 rad."""
+ratio of the second-largest to the largest eigenvalue, is at most this. Near that ratio the rotation about
+the dominant axis is fixed only to about eps / ratio = 2e-6 rad by double precision; closer to the limit an
+estimator would return a rotation whose error is rounding, so the features count as degenerate."""
 
 
 @dataclass(frozen=True)
