@@ -17,7 +17,13 @@ from typing import Any, Literal
 
 SCHEMA_VERSION = 1
 
-OUTPUT_ROLES = {"monte-carlo": ("sd", "agreement"), "timing": ("timing",)}
+OUTPUT_ROLES = {
+    "monte-carlo": ("sd", "agreement"),
+    "timing": ("timing",),
+    "noise-sweep": ("errors", "paired"),
+    "degenerate": ("outcomes",),
+    "mixed": ("errors", "paired"),
+}
 """The tables each kind of experiment writes; a config names their files and tolerances."""
 
 
@@ -102,6 +108,89 @@ class Timing:
 
 
 @dataclass(frozen=True)
+class NoiseStudy:
+    """Isotropic and anisotropic Gaussian noise, as a fraction of the object's size, over scenes and sizes."""
+
+    levels: list[float] = field(default_factory=lambda: [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1])
+    scenes: list[Literal["random-box", "feeder"]] = field(default_factory=lambda: ["random-box", "feeder"])
+    noise_kinds: list[Literal["isotropic", "anisotropic"]] = field(default_factory=lambda: ["isotropic", "anisotropic"])
+    anisotropy: tuple[float, float, float] = (0.5, 1.0, 3.0)  # per-axis multipliers of sigma (measured frame)
+    trials: int = 200  # problems per cell, fewer for large N (points_budget)
+    points_budget: int = 400_000  # trials x N at most this per cell
+    reference: str = "arun-svd"  # the estimator the paired comparisons are against
+    confidence: float = 0.95
+    # Two estimators are equivalent in a cell when the whole confidence interval of their paired difference
+    # lies within this fraction of the reference's median error.
+    equivalence_margin: float = 1e-3
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if not self.levels or any(v < 0 for v in self.levels):
+            out.append(("levels", "a non-empty list of noise levels >= 0"))
+        if min(self.anisotropy) <= 0:
+            out.append(("anisotropy", "positive multipliers"))
+        if self.trials < 2:
+            out.append(("trials", "at least 2 trials (paired statistics need two)"))
+        if not 0 < self.confidence < 1:
+            out.append(("confidence", "a confidence level between 0 and 1"))
+        return out
+
+
+@dataclass(frozen=True)
+class DegenerateStudy:
+    """Point sets at and near the degenerate limits, with and without noise (noise as a fraction of size)."""
+
+    cases: list[
+        Literal["planar", "collinear", "nearly-collinear", "nearly-coincident", "cloudcompare-236", "cloudcompare-498"]
+    ] = field(default_factory=lambda: ["planar", "collinear", "nearly-collinear", "nearly-coincident",
+                                       "cloudcompare-236", "cloudcompare-498"])  # fmt: skip
+    closeness: list[float] = field(default_factory=lambda: [1e-1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12])
+    noise_levels: list[float] = field(default_factory=lambda: [0.0, 1e-3])
+    n_points: int = 10
+    trials: int = 50
+    correct_rotation_deg: float = 1e-4  # noise-free: correct when the rotation error is below this
+    optimal_cost_rtol: float = 1e-6  # noisy: correct when the cost is this close to the best estimator's
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if any(not 0 < c < 1 for c in self.closeness):
+            out.append(("closeness", "distances to the degenerate limit between 0 and 1"))
+        if self.n_points < 4:
+            out.append(("n_points", "at least 4 points"))
+        if any(v < 0 for v in self.noise_levels):
+            out.append(("noise_levels", "noise levels >= 0"))
+        return out
+
+
+@dataclass(frozen=True)
+class MixedStudy:
+    """Feeder vertices plus unit directions (face normals and edge directions), with direction noise."""
+
+    direction_counts: list[int] = field(default_factory=lambda: [3, 6, 12])
+    direction_sigma: float = 0.005  # per component of a unit direction, before renormalising
+    direction_weights: list[float] = field(default_factory=lambda: [0.01, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5])
+    trials: int = 200
+    confidence: float = 0.95
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if any(m < 1 for m in self.direction_counts):
+            out.append(("direction_counts", "positive direction counts"))
+        if self.direction_sigma < 0:
+            out.append(("direction_sigma", "a noise level >= 0"))
+        if any(w <= 0 for w in self.direction_weights):
+            out.append(("direction_weights", "positive weights"))
+        if self.trials < 2:
+            out.append(("trials", "at least 2 trials"))
+        return out
+
+    @staticmethod
+    def likelihood_weight(point_sigma: float, direction_sigma: float) -> float:
+        """a / b = sigma_p^2 / sigma_d^2: the weight that makes E the negative log-likelihood."""
+        return point_sigma**2 / direction_sigma**2
+
+
+@dataclass(frozen=True)
 class Tolerance:
     """How far a regenerated numeric cell may drift: |a - e| <= absolute + relative |e|."""
 
@@ -140,7 +229,7 @@ class Output:
 @dataclass(frozen=True)
 class Experiment:
     name: str
-    kind: Literal["monte-carlo", "timing"]
+    kind: Literal["monte-carlo", "timing", "noise-sweep", "degenerate", "mixed"]
     description: str
     outputs: dict[str, Output]  # keyed by the table's role in its kind (OUTPUT_ROLES)
     schema_version: int = SCHEMA_VERSION
@@ -153,13 +242,16 @@ class Experiment:
     trials: Trials = Trials()
     aggregation: Aggregation = Aggregation()
     timing: Timing = Timing()
+    noise_study: NoiseStudy = NoiseStudy()
+    degenerate_study: DegenerateStudy = DegenerateStudy()
+    mixed_study: MixedStudy = MixedStudy()
     figure: str = ""  # file name of the figure in the results folder, if the experiment draws one
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
         if self.schema_version != SCHEMA_VERSION:
             out.append(("schema_version", f"schema version {SCHEMA_VERSION}"))
-        if not self.sizes or any(n < 1 for n in self.sizes):
+        if self.kind != "degenerate" and (not self.sizes or any(n < 1 for n in self.sizes)):
             out.append(("sizes", "a non-empty list of positive sizes"))
         if self.seed < 0:
             out.append(("seed", "a non-negative integer seed"))
@@ -168,11 +260,11 @@ class Experiment:
         if set(self.outputs) != set(OUTPUT_ROLES[self.kind]):
             roles = ", ".join(f"[outputs.{r}]" for r in OUTPUT_ROLES[self.kind])
             out.append(("outputs", f"exactly the tables {roles} for a {self.kind} experiment"))
-        if self.kind == "monte-carlo":
-            if self.scene.points_from == "vertices" and max(self.sizes, default=0) > 32:
-                out.append(("sizes", "at most 32 points when drawing from the Feeder's 32 vertices"))
-            if self.scene.features != "points":
-                out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
+        from_vertices = self.kind in ("monte-carlo", "mixed") and self.scene.points_from == "vertices"
+        if from_vertices and max(self.sizes, default=0) > 32:
+            out.append(("sizes", "at most 32 points when drawing from the Feeder's 32 vertices"))
+        if self.kind == "monte-carlo" and self.scene.features != "points":
+            out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
         return out
 
     def output(self, file: str) -> Output:

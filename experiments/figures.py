@@ -56,7 +56,97 @@ def fig4(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-FIGURES: dict[str, Callable[[pd.DataFrame], plt.Figure]] = {"fig4": fig4}
+def noise(table: pd.DataFrame) -> plt.Figure:
+    """Median rotation error against isotropic noise, one panel per scene and size, one line per estimator."""
+    table = table[(table.noise_kind == "isotropic") & (table.noise > 0)]
+    scenes_, sizes = sorted(table.scene.unique()), sorted(table.n_points.unique())
+    figure, axes = plt.subplots(
+        len(scenes_),
+        len(sizes),
+        figsize=(3.0 * len(sizes), 3.0 * len(scenes_)),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+    )
+    for row, scene in enumerate(scenes_):
+        for col, n in enumerate(sizes):
+            ax = axes[row, col]
+            cell = table[(table.scene == scene) & (table.n_points == n)]
+            for i, (name, rows) in enumerate(cell.groupby("estimator", sort=True)):
+                ax.plot(
+                    rows.noise, rows.median_rotation_deg, marker="o", ms=2.5, lw=1, color=f"C{i}", label=name, alpha=0.8
+                )
+            ax.set(xscale="log", yscale="log", title=f"{scene}, N = {n:,}")
+            ax.grid(True, alpha=0.3)
+            if row == len(scenes_) - 1:
+                ax.set_xlabel("noise sigma / object size")
+            if col == 0:
+                ax.set_ylabel("median rotation error (deg)")
+    axes[0, 0].legend(fontsize=6)
+    figure.suptitle("Noise sweep: every estimator on the same draws (isotropic noise)")
+    figure.tight_layout()
+    return figure
+
+
+def degenerate(table: pd.DataFrame) -> plt.Figure:
+    """Median rotation error against the distance to the degenerate limit (guarded runs, noise-free)."""
+    cases = ["nearly-collinear", "nearly-coincident"]
+    figure, axes = plt.subplots(1, len(cases), figsize=(10, 4), sharey=True)
+    for ax, case in zip(axes, cases, strict=True):
+        part = table[(table.case == case) & (table["mode"] == "raw") & (table.noise == 0)]
+        for i, (name, rows) in enumerate(part.groupby("estimator", sort=True)):
+            ax.plot(
+                rows.closeness,
+                rows.median_rotation_deg.clip(lower=1e-16),
+                marker="o",
+                ms=3,
+                lw=1,
+                color=f"C{i}",
+                label=name,
+                alpha=0.8,
+            )
+        ax.set(
+            xscale="log",
+            yscale="log",
+            xlabel="distance to the limit (fraction of the set's size)",
+            title=f"{case}, noise-free, raw solvers",
+        )
+        ax.invert_xaxis()
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("median rotation error (deg)")
+    axes[0].legend(fontsize=7)
+    figure.tight_layout()
+    return figure
+
+
+def mixed(table: pd.DataFrame) -> plt.Figure:
+    """Median errors against the direction weight for the middle cell, with points only as dashed lines."""
+    n = sorted(table.n_points.unique())[len(table.n_points.unique()) // 2]
+    m = sorted(table.n_directions.unique())[len(table.n_directions.unique()) // 2]
+    cell = table[(table.n_points == n) & (table.n_directions == m)]
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, column, label in ((axes[0], "median_rotation_deg", "median rotation error (deg)"),
+                              (axes[1], "median_translation", "median translation error (units)")):  # fmt: skip
+        both = cell[cell.features == "both"]
+        for i, (name, rows) in enumerate(both.groupby("estimator", sort=True)):
+            ax.plot(rows.direction_weight, rows[column], marker="o", ms=3, lw=1, color=f"C{i}", label=name)
+        points_only = cell[(cell.features == "points") & (cell.estimator == "dq")][column]
+        if len(points_only):
+            ax.axhline(points_only.iloc[0], color="k", ls="--", lw=1, label="dq, points only")
+        ax.set(xscale="log", yscale="log", xlabel="direction weight a (point weight b = 1)", ylabel=label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    figure.suptitle(f"Points and directions: {n} Feeder vertices and {m} directions per problem")
+    figure.tight_layout()
+    return figure
+
+
+FIGURES: dict[str, Callable[[pd.DataFrame], plt.Figure]] = {
+    "fig4": fig4,
+    "noise": noise,
+    "degenerate": degenerate,
+    "mixed": mixed,
+}
 
 
 def save_svg(figure: plt.Figure, path: Path) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import published
+from . import published, report_study
 from .config import Experiment, build
 from .models import feeder
 from .results import write_atomically
@@ -234,8 +234,9 @@ def fig4_section(ctx: _Context) -> str:
             ]
         )
     n_max = max(experiment.sizes)
-    worst = max(deviations)
-    linear = worst <= LINEAR_FIT
+    fits = dict(zip(sorted(table.estimator.unique()), deviations, strict=True))
+    linear = sorted(n for n, d in fits.items() if d <= LINEAR_FIT)
+    others = sorted(n for n in fits if n not in linear)
     lines += [
         _table(
             pd.DataFrame(
@@ -258,12 +259,15 @@ def fig4_section(ctx: _Context) -> str:
         "relative distance of a measured median from that line.",
         "",
         (
-            f"- **Linear in the number of samples: reproduces.** The affine model fits every size from "
-            f"{min(experiment.sizes)} to {n_max:,} samples within {worst:.0%} for every estimator."
-            if linear
-            else f"- **Linear in the number of samples: does not hold cleanly here.** The affine model misses some "
-            f"measured median by up to {worst:.0%}."
+            f"- **Linear in the number of samples, the paper's claim for DQ: reproduces.** The affine model fits "
+            f"`dq` within {fits['dq']:.0%} from {min(experiment.sizes)} to {n_max:,} samples."
+            if fits.get("dq", np.inf) <= LINEAR_FIT
+            else f"- **Linear in the number of samples, the paper's claim for DQ: not clean here.** The affine model "
+            f"misses a `dq` median by {fits.get('dq', float('nan')):.0%}."
         ),
+        f"- Within {LINEAR_FIT:.0%} of an affine fit: {', '.join(f'`{n}`' for n in linear) or 'none'}"
+        + (f"; not: {', '.join(f'`{n}` ({fits[n]:.0%})' for n in others)}" if others else "")
+        + ".",
         f"- In the paper's range ({paper_range[0]}-{paper_range[-1]} samples) a call is dominated by its fixed "
         "cost (input validation and small-matrix LAPACK calls), so the curve is flat there; on the paper's 386 "
         "each sample cost about 1 ms and the fixed cost was negligible. Absolute times are not comparable "
@@ -306,7 +310,7 @@ def benchmarks_section(ctx: _Context) -> str:
 
 def environment_section(ctx: _Context) -> str:
     lines = ["## Environment", ""]
-    for name in ("table3", "fig4"):
+    for name in ("table3", "fig4", "noise", "degenerate", "mixed"):
         record = ctx.provenance(name)
         if record is None:
             continue
@@ -343,6 +347,10 @@ SECTIONS: list[Callable[[_Context], str]] = [
     feeder_section,
     table3_section,
     fig4_section,
+    report_study.noise_section,
+    report_study.degenerate_section,
+    report_study.mixed_section,
+    report_study.which_estimator_section,
     benchmarks_section,
     environment_section,
 ]

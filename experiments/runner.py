@@ -7,7 +7,7 @@ import pandas as pd
 
 import estimators
 
-from . import figures, montecarlo, report, timing
+from . import degenerate, figures, mixed, montecarlo, noise, report, timing
 from .config import CONFIG_DIR, ConfigError, Experiment, all_configs
 from .results import write_provenance, write_table
 
@@ -18,6 +18,9 @@ PAPER_DIR = ROOT / "paper"
 KINDS: dict[str, Callable[[Experiment, list[str]], dict[str, pd.DataFrame]]] = {
     "monte-carlo": montecarlo.run,
     "timing": timing.run,
+    "noise-sweep": noise.run,
+    "degenerate": degenerate.run,
+    "mixed": mixed.run,
 }
 
 

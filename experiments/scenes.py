@@ -39,3 +39,19 @@ def measure_directions(rng: np.random.Generator, T: np.ndarray, model_directions
     rotated = model_directions @ T[:3, :3].T
     noisy = rotated + sigma * rng.standard_normal(rotated.shape)
     return noisy / np.linalg.norm(noisy, axis=-1, keepdims=True)
+
+
+def random_motions(rng: np.random.Generator, trials: int, size: float) -> np.ndarray:
+    """Uniformly random rotations and translations of up to the object's size: shape (trials, 4, 4)."""
+    from estimators.geometry import random_rotations
+
+    return homogeneous(random_rotations(rng, (trials,)), rng.uniform(-size, size, (trials, 3)))
+
+
+def random_point_sets(rng: np.random.Generator, scene: str, n_points: int, trials: int) -> tuple[np.ndarray, float]:
+    """(model points (trials, n, 3), object size): a unit box, or points on the Feeder's surface."""
+    if scene == "random-box":
+        return rng.uniform(-0.5, 0.5, (trials, n_points, 3)), 1.0
+    model = feeder()
+    points, _ = model.sample_surface(rng, trials * n_points)
+    return points.reshape(trials, n_points, 3), float(np.ptp(model.vertices, axis=0).max())

@@ -23,6 +23,24 @@ SMALL = {
         ("repeats = 25", "repeats = 3"),
         ("large_repeats = 5", "large_repeats = 2"),
     ],
+    "noise": [
+        ("sizes = [4, 10, 100, 1000, 10000]", "sizes = [4, 100]"),
+        ("levels = [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1]", "levels = [0.0, 1e-6, 1e-2]"),
+        ("trials = 200", "trials = 20"),
+    ],
+    "degenerate": [
+        ("closeness = [1e-1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12]", "closeness = [1e-2, 1e-8]"),
+        ("trials = 50", "trials = 5"),
+    ],
+    "mixed": [
+        ("sizes = [3, 5, 10]", "sizes = [5]"),
+        ("direction_counts = [3, 6, 12]", "direction_counts = [6]"),
+        (
+            "direction_weights = [0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0, 100000.0]",
+            "direction_weights = [1.0, 10000.0]",
+        ),
+        ("trials = 200", "trials = 60"),
+    ],
 }
 
 
@@ -145,6 +163,9 @@ def test_report_says_when_results_are_missing(tmp_path):
 
     text = render(tmp_path, tmp_path / "paper")
     assert "No results for `table3`" in text and "No results for `fig4`" in text
+    assert (
+        "No results for `noise`" in text and "No results for `degenerate`" in text and "No results for `mixed`" in text
+    )
 
 
 # --- diff -------------------------------------------------------------------------------------------------
@@ -228,3 +249,91 @@ def test_committed_results_cover_every_config():
     for experiment in all_configs():
         for output in experiment.outputs.values():
             assert (root / output.file).is_file(), f"results/{output.file} is not committed; run make reproduce"
+
+
+# --- the comparative study ----------------------------------------------------------------------------------
+
+
+def test_noise_sweep_covers_every_estimator_and_cell(reproduced):
+    errors = pd.read_csv(reproduced / "noise.csv")
+    cells = errors.groupby(["scene", "noise_kind", "n_points", "noise"]).estimator.apply(set)
+    assert len(cells) == 2 * 2 * 2 * 3 and all(names == set(estimators.names()) for names in cells)
+    assert (errors[errors.noise == 0].median_rotation_deg < 1e-11).all()
+    noisy = errors[errors.noise == 1e-2].groupby(["scene", "noise_kind", "n_points"]).median_rotation_deg
+    assert (noisy.agg(lambda v: v.max() / v.min() - 1) < 1e-6).all()  # same answers on the same draws
+
+
+def test_noise_paired_comparisons(reproduced):
+    paired = pd.read_csv(reproduced / "noise_paired.csv")
+    assert set(paired.estimator) == set(estimators.names()) - {"arun-svd"} and (paired.reference == "arun-svd").all()
+    assert (paired.ci_low_deg <= paired.mean_rotation_difference_deg).all()
+    assert (paired.mean_rotation_difference_deg <= paired.ci_high_deg).all()
+    assert paired[paired.noise == 1e-2].equivalent.all()
+
+
+def test_degenerate_guarded_never_returns_a_wrong_answer(reproduced):
+    outcomes = pd.read_csv(reproduced / "degenerate.csv")
+    guarded = outcomes[outcomes["mode"] == "guarded"]
+    assert (guarded.wrong == 0).all() and (guarded.reflection == 0).all()
+    collinear = guarded[guarded.case == "collinear"]
+    assert (collinear.DegenerateInputError == collinear.trials).all()
+    near = guarded[(guarded.case == "nearly-collinear") & (guarded.closeness == 1e-8)]
+    assert (near.DegenerateInputError == near.trials).all()
+    columns = ["correct", "optimal", "reflection", "wrong", "DegenerateInputError", "other error"]
+    assert (outcomes[columns].sum(axis=1) == outcomes.trials).all()
+
+
+def test_degenerate_raw_solvers_show_the_limit(reproduced):
+    outcomes = pd.read_csv(reproduced / "degenerate.csv")
+    raw = outcomes[(outcomes["mode"] == "raw") & (outcomes.case == "collinear") & (outcomes.noise == 0)]
+    assert raw[raw.estimator == "dq"].DegenerateInputError.iloc[0] == 0  # the solver itself does not check
+    posted = outcomes[outcomes.case.str.endswith("as-posted")]
+    assert (posted.correct == 1).all()
+
+
+def test_classification_of_outcomes():
+    from types import SimpleNamespace
+
+    from experiments.degenerate import classify
+
+    study = SimpleNamespace(correct_rotation_deg=1e-4, optimal_cost_rtol=1e-6)
+    eye = np.eye(4)
+    flipped = np.diag([1.0, 1, -1, 1])
+    off = eye.copy()
+    off[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    T = np.stack([eye, flipped, off, off, np.full((4, 4), np.nan)])
+    truth = np.stack([eye] * 5)
+    errors = ["", "", "", "", "DegenerateInputError"]
+    costs, best = np.array([1.0, 1.0, 1.0, 5.0, np.nan]), np.full(5, 1.0)
+    assert classify(T, truth, errors, costs, best, 0.0, study) == [
+        "correct",
+        "reflection",
+        "optimal",
+        "wrong",
+        "DegenerateInputError",
+    ]
+
+
+def test_mixed_features_rows_and_comparisons(reproduced):
+    errors = pd.read_csv(reproduced / "mixed.csv")
+    with_directions = {n for n in estimators.names() if estimators.get(n).supports_directions}
+    both = errors[errors.features == "both"]
+    assert set(both.estimator) == with_directions and set(both.direction_weight) == {1.0, 10000.0}
+    assert set(errors[errors.features == "points"].estimator) == set(estimators.names())
+    paired = pd.read_csv(reproduced / "mixed_paired.csv")
+    assert set(paired.comparison) == {"directions against points only", "joint against separate"}
+    at_likelihood = paired[(paired.direction_weight == 10000.0) & (paired.metric == "rotation_deg")]
+    gain = at_likelihood[at_likelihood.comparison == "directions against points only"].iloc[0]
+    assert gain.ci_high < 0  # directions help at the likelihood weight on these draws
+
+
+def test_report_has_the_study_sections(reproduced):
+    report = (reproduced / "paper" / "report.md").read_text()
+    for heading in (
+        "## Noise sweep",
+        "## Degenerate and near-degenerate data",
+        "## Points and directions",
+        "## Which estimator when",
+    ):
+        assert heading in report
+    assert "CloudCompare" in report and "likelihood" in report

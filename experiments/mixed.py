@@ -1,0 +1,82 @@
+"""Points plus unit directions, the paper's own setting: how much directions help, and joint against separate.
+
+Points are Feeder vertices (Table 3's motion and point noise); directions are Feeder face normals and edge
+directions, measured with Gaussian noise per component and renormalised. Every estimator that takes
+directions runs with them at each direction weight a (point weights b = 1), and with points only, on the same
+draws. E is the negative log-likelihood when a / b = sigma_p^2 / sigma_d^2 (`MixedStudy.likelihood_weight`).
+"""
+
+import numpy as np
+import pandas as pd
+
+import estimators
+
+from . import scenes, trials
+from .config import Experiment
+from .progress import progress
+from .stats import paired_difference
+
+JOINT, SEPARATE = "dq", "faugeras-hebert"
+
+
+def _directions(rng: np.random.Generator, count: int, draws: int) -> np.ndarray:
+    """(draws, count, 3) distinct direction features each: face normals and edge directions of the Feeder."""
+    model = scenes.feeder()
+    features = np.vstack([model.face_normals, model.edge_directions])
+    chosen = np.array([rng.choice(len(features), size=count, replace=False) for _ in range(draws)])
+    return features[chosen]
+
+
+def _row(cell: dict, name: str, features: str, weight: float, rotation, translation) -> dict:
+    return cell | {
+        "direction_weight": weight, "estimator": name, "features": features, "trials": len(rotation),
+        "failed": int(np.isnan(rotation).sum()),
+        "median_rotation_deg": trials.quantile(rotation, 0.5), "p95_rotation_deg": trials.quantile(rotation, 0.95),
+        "median_translation": trials.quantile(translation, 0.5),
+        "p95_translation": trials.quantile(translation, 0.95),
+    }  # fmt: skip
+
+
+def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
+    study = experiment.mixed_study
+    model = scenes.model_of(experiment)
+    T_true = scenes.true_motion(experiment.motion)
+    with_directions = [n for n in names if estimators.get(n).supports_directions]
+    cells = [(n, m) for n in experiment.sizes for m in study.direction_counts]
+    rows, paired = [], []
+    for n, m in progress(cells, len(cells), experiment.name):
+        rng = scenes.rng_for(experiment, n, m)
+        points = scenes.vertex_sets(rng, model, n, study.trials)
+        measured = scenes.measure_points(rng, T_true, points, experiment.noise.sigma, 1)[:, 0]
+        directions = _directions(rng, m, study.trials)
+        measured_directions = scenes.measure_directions(rng, T_true, directions, study.direction_sigma)
+        cell = {"n_points": n, "n_directions": m}
+        errors = {}
+        for name in names:
+            T, _ = trials.estimate_each(name, model_points=points, measured_points=measured)
+            errors[name, "points", 0.0] = trials.errors(T, T_true, 1.0)
+            rows.append(_row(cell, name, "points", 0.0, *errors[name, "points", 0.0]))
+        for weight in study.direction_weights:
+            inputs = {"model_points": points, "measured_points": measured, "model_directions": directions,
+                      "measured_directions": measured_directions,
+                      "direction_weights": np.full((study.trials, m), weight)}  # fmt: skip
+            for name in with_directions:
+                T, _ = trials.estimate_each(name, **inputs)
+                errors[name, "both", weight] = trials.errors(T, T_true, 1.0)
+                rows.append(_row(cell, name, "both", weight, *errors[name, "both", weight]))
+            comparisons = [("directions against points only", JOINT, (JOINT, "points", 0.0)),
+                           ("joint against separate", JOINT, (SEPARATE, "both", weight))]  # fmt: skip
+            for comparison, name, other in comparisons:
+                if (name, "both", weight) not in errors or other not in errors:
+                    continue
+                for metric, k in (("rotation_deg", 0), ("translation", 1)):
+                    mine, theirs = errors[name, "both", weight][k], errors[other][k]
+                    difference = paired_difference(mine, theirs, study.confidence)
+                    paired.append(cell | {
+                        "direction_weight": weight, "comparison": comparison, "metric": metric,
+                        "estimator": name, "other": f"{other[0]} ({other[1]})", "trials": difference.trials,
+                        "mean_difference": difference.mean, "ci_low": difference.low, "ci_high": difference.high,
+                        "differs": difference.differs, "median": trials.quantile(mine, 0.5),
+                        "other_median": trials.quantile(theirs, 0.5),
+                    })  # fmt: skip
+    return {"errors": pd.DataFrame(rows), "paired": pd.DataFrame(paired)}

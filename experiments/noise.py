@@ -1,0 +1,67 @@
+"""The noise sweep (after Eggert, Lorusso & Fisher 1997): error against noise for every estimator.
+
+Noise is Gaussian with a standard deviation given as a fraction of the object's size, isotropic or with
+per-axis multipliers in the measured frame (normalised to the same total power). Every estimator sees the
+same draws, so differences between them are compared pairwise.
+"""
+
+import numpy as np
+import pandas as pd
+
+from estimators.geometry import apply, rotation_error
+
+from . import scenes, trials
+from .config import Experiment
+from .progress import progress
+from .stats import paired_difference
+
+
+def noise_multipliers(kind: str, anisotropy: tuple[float, float, float]) -> np.ndarray:
+    """Per-axis multipliers of sigma: ones, or the anisotropy scaled to a root mean square of one."""
+    if kind == "isotropic":
+        return np.ones(3)
+    m = np.asarray(anisotropy, dtype=float)
+    return m / np.sqrt(np.mean(m**2))
+
+
+def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
+    study = experiment.noise_study
+    reference = study.reference if study.reference in names else names[0]
+    cells = [(s, k, n, level) for s in study.scenes for k in study.noise_kinds for n in experiment.sizes
+             for level in study.levels]  # fmt: skip
+    rows, paired = [], []
+    for scene, kind, n, level in progress(cells, len(cells), experiment.name):
+        stream = (study.scenes.index(scene), study.noise_kinds.index(kind), n, study.levels.index(level))
+        rng = scenes.rng_for(experiment, *stream)
+        count = min(study.trials, max(2, study.points_budget // n))
+        model, size = scenes.random_point_sets(rng, scene, n, count)
+        T_true = scenes.random_motions(rng, count, size)
+        sigma = level * size * noise_multipliers(kind, study.anisotropy)
+        measured = apply(T_true, model) + sigma * rng.standard_normal(model.shape)
+        estimates = {name: trials.estimate_each(name, model_points=model, measured_points=measured)[0]
+                     for name in names}  # fmt: skip
+        cell = {"scene": scene, "noise_kind": kind, "n_points": n, "noise": level}
+        rotation = {}
+        for name, T in estimates.items():
+            rotation[name], translation = trials.errors(T, T_true, size)
+            rows.append(cell | {
+                "estimator": name, "trials": count, "failed": int(np.isnan(rotation[name]).sum()),
+                "median_rotation_deg": trials.quantile(rotation[name], 0.5),
+                "p95_rotation_deg": trials.quantile(rotation[name], 0.95),
+                "median_translation": trials.quantile(translation, 0.5),
+                "p95_translation": trials.quantile(translation, 0.95),
+            })  # fmt: skip
+        for name, T in estimates.items():
+            if name == reference:
+                continue
+            difference = paired_difference(rotation[name], rotation[reference], study.confidence)
+            spread = np.degrees(rotation_error(T[:, :3, :3], estimates[reference][:, :3, :3]))
+            margin = study.equivalence_margin * trials.quantile(rotation[reference], 0.5)
+            paired.append(cell | {
+                "estimator": name, "reference": reference, "trials": difference.trials,
+                "mean_rotation_difference_deg": difference.mean, "ci_low_deg": difference.low,
+                "ci_high_deg": difference.high, "differs": difference.differs,
+                "equivalent": difference.equivalent(margin),
+                "max_estimate_difference_deg": trials.quantile(spread, 1.0),
+            })  # fmt: skip
+    return {"errors": pd.DataFrame(rows), "paired": pd.DataFrame(paired)}
