@@ -39,8 +39,15 @@ def _check(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from . import config, runner
+    from .datasets import MissingDataError
 
-    for path in runner.run(config.load(args.config), args.out):
+    experiment = config.load(args.config)
+    try:
+        written = runner.run(experiment, args.out, args.data_dir)
+    except MissingDataError as error:
+        print(f"rigidbench: skipped {experiment.name}: {error}", file=sys.stderr)
+        return 1
+    for path in written:
         print(f"wrote {path}")
     return 0
 
@@ -48,8 +55,11 @@ def _run(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from . import runner
 
-    for path in runner.reproduce(args.out, args.paper):
+    written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir)
+    for path in written:
         print(f"wrote {path}")
+    for message in skipped:
+        print(f"rigidbench: skipped {message}", file=sys.stderr)
     return 0
 
 
@@ -94,6 +104,9 @@ def _bench_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shared/data beside the project)"
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
@@ -108,12 +121,14 @@ def parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run one experiment config")
     run.add_argument("config", type=Path, help="an experiments/configs/*.toml file")
     run.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
+    run.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     run.set_defaults(run=_run)
     reproduce = commands.add_parser("reproduce", help="run every config, then regenerate the figures and report")
     reproduce.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
     reproduce.add_argument(
         "--paper", type=Path, default=None, help="report folder (default: paper/, or OUT/paper when --out is given)"
     )
+    reproduce.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     reproduce.set_defaults(run=_reproduce)
     diff = commands.add_parser("diff", help="compare two results folders within the configs' tolerances")
     diff.add_argument("expected", type=Path, metavar="EXPECTED_DIR")

@@ -23,6 +23,7 @@ OUTPUT_ROLES = {
     "noise-sweep": ("errors", "paired"),
     "degenerate": ("outcomes",),
     "mixed": ("errors", "paired"),
+    "registration": ("runs", "history"),
 }
 """The tables each kind of experiment writes; a config names their files and tolerances."""
 
@@ -191,6 +192,40 @@ class MixedStudy:
 
 
 @dataclass(frozen=True)
+class RegistrationStudy:
+    """Every estimator inside every ICP front-end on scan pairs, from a perturbed or a global start."""
+
+    dataset: Literal["stanford-bunny", "small-gicp", "3dmatch-demo", "synthetic"] = "synthetic"
+    pairs: list[str] = field(default_factory=list)  # bunny pairs as "target<-source"
+    frontends: list[Literal["kdtree", "kdtree+normals", "open3d", "open3d+global", "kiss-icp"]] = field(
+        default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp"]
+    )
+    kiss_icp_own: bool = True  # also kiss-icp's own registration, as a peer
+    start: Literal["perturbed", "identity"] = "perturbed"
+    perturbation_deg: float = 10.0  # about a random axis through the source centroid
+    perturbation: float = 0.01  # translation in a random direction, in the data's units
+    max_iterations: int = 200
+    tolerance: float = 1e-5
+    voxel: float = 0.0  # source downsampling (kdtree, open3d) and kiss-icp's voxel; 0: each front-end's default
+    gate: float = 0.0  # initial pair gate of kdtree and open3d; 0: a quarter of the target's extent
+    feature_voxel: float = 0.0  # FPFH voxel for open3d+global; 0: 2% of the extent
+    success_rotation_deg: float = 1.0
+    success_translation: float = 0.002
+    history_pair: str = ""  # the pair whose per-iteration errors are kept (default: the first)
+    synthetic_points: int = 20000  # synthetic: surface samples per view
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.dataset == "stanford-bunny" and not self.pairs:
+            out.append(("pairs", "at least one bunny pair such as 'bun000<-bun045'"))
+        if any("<-" not in pair for pair in self.pairs):
+            out.append(("pairs", "pairs written 'target<-source'"))
+        if self.max_iterations < 1 or self.success_rotation_deg <= 0 or self.success_translation <= 0:
+            out.append(("max_iterations", "positive iteration counts and success thresholds"))
+        return out
+
+
+@dataclass(frozen=True)
 class Tolerance:
     """How far a regenerated numeric cell may drift: |a - e| <= absolute + relative |e|."""
 
@@ -229,7 +264,7 @@ class Output:
 @dataclass(frozen=True)
 class Experiment:
     name: str
-    kind: Literal["monte-carlo", "timing", "noise-sweep", "degenerate", "mixed"]
+    kind: Literal["monte-carlo", "timing", "noise-sweep", "degenerate", "mixed", "registration"]
     description: str
     outputs: dict[str, Output]  # keyed by the table's role in its kind (OUTPUT_ROLES)
     schema_version: int = SCHEMA_VERSION
@@ -245,13 +280,14 @@ class Experiment:
     noise_study: NoiseStudy = NoiseStudy()
     degenerate_study: DegenerateStudy = DegenerateStudy()
     mixed_study: MixedStudy = MixedStudy()
+    registration: RegistrationStudy = RegistrationStudy()
     figure: str = ""  # file name of the figure in the results folder, if the experiment draws one
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
         if self.schema_version != SCHEMA_VERSION:
             out.append(("schema_version", f"schema version {SCHEMA_VERSION}"))
-        if self.kind != "degenerate" and (not self.sizes or any(n < 1 for n in self.sizes)):
+        if self.kind not in ("degenerate", "registration") and (not self.sizes or any(n < 1 for n in self.sizes)):
             out.append(("sizes", "a non-empty list of positive sizes"))
         if self.seed < 0:
             out.append(("seed", "a non-negative integer seed"))

@@ -141,11 +141,30 @@ def mixed(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-FIGURES: dict[str, Callable[[pd.DataFrame], plt.Figure]] = {
-    "fig4": fig4,
-    "noise": noise,
-    "degenerate": degenerate,
-    "mixed": mixed,
+def icp_history(table: pd.DataFrame) -> plt.Figure:
+    """Rotation error against iteration on the history pair: one panel per front-end, a line per estimator."""
+    variants = list(dict.fromkeys(table.frontend))
+    figure, axes = plt.subplots(1, len(variants), figsize=(3.4 * len(variants), 3.6), sharey=True, squeeze=False)
+    for ax, variant in zip(axes[0], variants, strict=True):
+        part = table[table.frontend == variant]
+        for i, (name, rows) in enumerate(part.groupby("estimator", sort=True)):
+            ax.plot(rows.iteration, rows.rotation_error_deg.clip(lower=1e-4), lw=1, color=f"C{i}", label=name)
+        ax.set(yscale="log", xlabel="iteration", title=f"{table.pair.iloc[0]}: {variant}")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("rotation error against the ground truth (deg)")
+    axes[0, -1].legend(fontsize=6)
+    figure.tight_layout()
+    return figure
+
+
+# Figures by experiment name; each takes the experiment's tables by role.
+FIGURES: dict[str, Callable[[dict[str, pd.DataFrame]], plt.Figure]] = {
+    "fig4": lambda tables: fig4(tables["timing"]),
+    "noise": lambda tables: noise(tables["errors"]),
+    "degenerate": lambda tables: degenerate(tables["outcomes"]),
+    "mixed": lambda tables: mixed(tables["errors"]),
+    "icp_bunny": lambda tables: icp_history(tables["history"]),
+    "icp_synthetic": lambda tables: icp_history(tables["history"]),
 }
 
 

@@ -310,7 +310,17 @@ def benchmarks_section(ctx: _Context) -> str:
 
 def environment_section(ctx: _Context) -> str:
     lines = ["## Environment", ""]
-    for name in ("table3", "fig4", "noise", "degenerate", "mixed"):
+    for name in (
+        "table3",
+        "fig4",
+        "noise",
+        "degenerate",
+        "mixed",
+        "icp_synthetic",
+        "icp_bunny",
+        "icp_lidar",
+        "icp_3dmatch",
+    ):
         record = ctx.provenance(name)
         if record is None:
             continue
@@ -350,6 +360,7 @@ SECTIONS: list[Callable[[_Context], str]] = [
     report_study.noise_section,
     report_study.degenerate_section,
     report_study.mixed_section,
+    report_study.registration_section,
     report_study.which_estimator_section,
     benchmarks_section,
     environment_section,

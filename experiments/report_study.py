@@ -372,3 +372,100 @@ def which_estimator_section(ctx) -> str:
             "",
         ]
     )
+
+
+REGISTRATION = [("icp_synthetic", "Synthetic partial views of the Feeder"), ("icp_bunny", "Stanford bunny scan pairs"),
+                ("icp_lidar", "LiDAR pair (small_gicp)"), ("icp_3dmatch", "3DMatch demo pair")]  # fmt: skip
+
+
+def registration_section(ctx) -> str:
+    """ICP with every estimator in every front-end: success tables and what the runs show."""
+    lines = ["## ICP front-ends on real and synthetic scans", ""]
+    for name, title in REGISTRATION:
+        if ctx.provenance(name) is None:
+            lines += [f"### {title}", "", f"_No results for `{name}`: its data may be missing; run `rigidbench run "
+                      f"experiments/configs/{name}.toml --data-dir DIR`._", ""]  # fmt: skip
+            continue
+        experiment = ctx.config(name)
+        study = experiment.registration
+        runs = ctx.csv(experiment.outputs["runs"].file)
+        lines += [f"### {title}", ""]
+        if experiment.figure:
+            lines += [f"![ICP history]({ctx.link(experiment.figure)})", ""]
+        start = (
+            "the identity"
+            if study.start == "identity"
+            else f"the ground truth perturbed by {study.perturbation_deg:g} degrees and {study.perturbation:g}"
+        )
+        lines += [
+            f"{runs.pair.nunique()} pair(s), from {start}"
+            + (
+                " (open3d+global: from the identity, through FPFH + RANSAC)"
+                if "open3d+global" in study.frontends
+                else ""
+            )
+            + f"; success means within {study.success_rotation_deg:g} degrees and {study.success_translation:g} "
+            "(the data's units) of the ground truth. Each cell: successes out of pairs, then the median rotation "
+            "error in degrees.",
+            "",
+        ]
+        cells = []
+        for variant in study.frontends + (["kiss-icp"] if study.kiss_icp_own else []):
+            part = runs[runs.frontend == variant]
+            row = {"front-end": variant}
+            for estimator, group in part.groupby("estimator", sort=True):
+                failed = (group.status != "ok").sum()
+                summary = f"{int(group.success.sum())}/{len(group)}, {_g(group.rotation_error_deg.median())}"
+                row[f"`{estimator}`"] = summary + (f", {failed} failed" if failed else "")
+            cells.append(row)
+        table = pd.DataFrame(cells).drop_duplicates(subset="front-end").fillna("-")
+        lines += [_table(table), "", *_registration_findings(runs, study), ""]
+    return "\n".join(lines)
+
+
+def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
+    from .registration import OWN_KISS_ICP
+
+    findings = []
+    joint = runs[(runs.status == "ok") & (runs.estimator != "faugeras-hebert") & (runs.ignored.fillna("") == "")
+                 & (runs.estimator != OWN_KISS_ICP)]  # fmt: skip
+    spread = joint.groupby(["pair", "frontend"]).rotation_error_deg.agg(np.ptp)
+    if len(spread):
+        findings.append(
+            f"- Within a front-end, the estimators that minimise the same cost end at the same pose: the largest "
+            f"spread of their rotation errors on one pair is {spread.max():.2g} degrees. The choice of estimator "
+            "does not change ICP's result; the front-end does."
+        )
+    separate = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "faugeras-hebert")]
+    joint_normals = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "dq")]
+    if len(separate) and len(joint_normals):
+        findings.append(
+            f"- With normals as direction pairs, `dq`'s joint solve succeeds on {int(joint_normals.success.sum())} of "
+            f"{len(joint_normals)} pairs; the Faugeras-Hebert separate solve, which takes its rotation from the "
+            f"normals alone, on {int(separate.success.sum())} (median rotation error "
+            f"{_g(separate.rotation_error_deg.median())} degrees): estimated normals are too noisy to carry the "
+            "rotation by themselves."
+        )
+    own = runs[runs.estimator == OWN_KISS_ICP].set_index("pair")
+    ours = runs[(runs.frontend == "kiss-icp") & (runs.estimator == "dq")].set_index("pair")
+    common = own.index.intersection(ours.index)
+    if len(common):
+        difference = (own.loc[common, "rotation_error_deg"] - ours.loc[common, "rotation_error_deg"]).abs()
+        findings.append(
+            f"- kiss-icp's own registration and `dq` inside the kiss-icp front-end (same voxel map, threshold and "
+            f"kernel) differ by at most {difference.max():.2g} degrees in rotation error across the pairs."
+        )
+    if "open3d+global" in study.frontends:
+        glob = runs[runs.frontend == "open3d+global"]
+        findings.append(
+            f"- Global registration (FPFH, mutual matching, RANSAC with each estimator solving its hypotheses in "
+            f"batches) succeeds for {int(glob.success.sum())} of {len(glob)} estimators from the identity."
+        )
+    ignored = runs[runs.ignored.fillna("") != ""]
+    if len(ignored):
+        findings.append(
+            "- Estimators that take no weights or no directions run without them where a front-end supplies them ("
+            + ", ".join(sorted({f"`{r.estimator}` without {r.ignored}" for r in ignored.itertuples()}))
+            + ")."
+        )
+    return findings

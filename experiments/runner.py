@@ -7,20 +7,22 @@ import pandas as pd
 
 import estimators
 
-from . import degenerate, figures, mixed, montecarlo, noise, report, timing
+from . import degenerate, figures, mixed, montecarlo, noise, registration, report, timing
 from .config import CONFIG_DIR, ConfigError, Experiment, all_configs
+from .datasets import MissingDataError
 from .results import write_provenance, write_table
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = ROOT / "results"
 PAPER_DIR = ROOT / "paper"
 
-KINDS: dict[str, Callable[[Experiment, list[str]], dict[str, pd.DataFrame]]] = {
+KINDS: dict[str, Callable[..., dict[str, pd.DataFrame]]] = {
     "monte-carlo": montecarlo.run,
     "timing": timing.run,
     "noise-sweep": noise.run,
     "degenerate": degenerate.run,
     "mixed": mixed.run,
+    "registration": registration.run,
 }
 
 
@@ -36,9 +38,17 @@ def estimator_names(experiment: Experiment) -> list[str]:
     return list(experiment.estimators)
 
 
-def run(experiment: Experiment, out_dir: Path = RESULTS_DIR) -> list[Path]:
-    """Run one experiment; write its tables, its figure and its provenance into `out_dir`."""
-    tables = KINDS[experiment.kind](experiment, estimator_names(experiment))
+def run(experiment: Experiment, out_dir: Path = RESULTS_DIR, data_dir: Path | None = None) -> list[Path]:
+    """Run one experiment; write its tables, its figure and its provenance into `out_dir`.
+
+    Registration experiments read scans from `data_dir` (see `datasets.data_dir`) and raise MissingDataError,
+    naming what is missing and where to get it, when they are not there.
+    """
+    names = estimator_names(experiment)
+    if experiment.kind == "registration":
+        tables = registration.run(experiment, names, data_dir)
+    else:
+        tables = KINDS[experiment.kind](experiment, names)
     written = []
     for role, table in tables.items():
         path = out_dir / experiment.outputs[role].file
@@ -46,18 +56,29 @@ def run(experiment: Experiment, out_dir: Path = RESULTS_DIR) -> list[Path]:
         written.append(path)
     if experiment.figure:
         path = out_dir / experiment.figure
-        figures.save_svg(figures.FIGURES[experiment.name](tables[next(iter(tables))]), path)
+        figures.save_svg(figures.FIGURES[experiment.name](tables), path)
         written.append(path)
     written.append(write_provenance(out_dir, experiment))
     return written
 
 
-def reproduce(out_dir: Path = RESULTS_DIR, paper_dir: Path | None = None, config_dir: Path = CONFIG_DIR) -> list[Path]:
-    """Run every config, then regenerate the report (into `paper/`, or `<out_dir>/paper` for another out_dir)."""
+def reproduce(
+    out_dir: Path = RESULTS_DIR,
+    paper_dir: Path | None = None,
+    config_dir: Path = CONFIG_DIR,
+    data_dir: Path | None = None,
+) -> tuple[list[Path], list[str]]:
+    """Run every config, then regenerate the report (into `paper/`, or `<out_dir>/paper` for another out_dir).
+
+    Returns (the files written, a message per experiment skipped because its data is missing).
+    """
     if paper_dir is None:
         paper_dir = PAPER_DIR if out_dir.resolve() == RESULTS_DIR else out_dir / "paper"
-    written = []
+    written, skipped = [], []
     for experiment in all_configs(config_dir):
-        written += run(experiment, out_dir)
+        try:
+            written += run(experiment, out_dir, data_dir)
+        except MissingDataError as error:
+            skipped.append(f"{experiment.name}: {error}")
     written.append(report.write_report(out_dir, paper_dir))
-    return written
+    return written, skipped

@@ -1,0 +1,136 @@
+"""The real scan pairs with ground truth, and where to find them (`--data-dir`, RIGIDBENCH_DATA, ../shared/data).
+
+Each dataset names its files and its source, so a missing one is reported with what is missing and where to
+get it rather than a traceback.
+"""
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from estimators.geometry import homogeneous
+
+from .scans import read_scan
+
+ENVIRONMENT_VARIABLE = "RIGIDBENCH_DATA"
+BESIDE_THE_PROJECT = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+class MissingDataError(FileNotFoundError):
+    """A dataset's files are not in the data directory; the message says which and where to get them."""
+
+
+def data_dir(explicit: Path | str | None = None) -> Path:
+    """The data directory: the explicit one, else $RIGIDBENCH_DATA, else ../shared/data beside the project."""
+    if explicit is not None:
+        return Path(explicit)
+    if os.environ.get(ENVIRONMENT_VARIABLE):
+        return Path(os.environ[ENVIRONMENT_VARIABLE])
+    return BESIDE_THE_PROJECT
+
+
+def nearest_rigid(T: np.ndarray) -> np.ndarray:
+    """T with its rotation block replaced by the nearest rotation (SVD): stored ground truths are orthonormal
+    only to the precision they were written with (7e-5 for the 3DMatch demo's gt.npy), and kiss-icp's Sophus
+    aborts the process on a rotation that far from orthogonal."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    return homogeneous(U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt, T[:3, 3])
+
+
+@dataclass(frozen=True)
+class ScanPair:
+    name: str
+    source: np.ndarray  # (N, 3), the scan to move
+    target: np.ndarray  # (M, 3)
+    T_target_source: np.ndarray  # ground truth: target ~ T source
+
+
+@dataclass(frozen=True)
+class Dataset:
+    name: str
+    folder: str
+    files: tuple[str, ...]
+    source: str  # where to get it
+
+    def require(self, root: Path) -> Path:
+        folder = root / self.folder
+        missing = [f for f in self.files if not (folder / f).is_file()]
+        if missing:
+            raise MissingDataError(
+                f"dataset {self.name!r} is missing {', '.join(missing)} in {folder}. Get it from {self.source}, "
+                f"and point --data-dir or ${ENVIRONMENT_VARIABLE} at the folder that holds {self.folder}/"
+            )
+        return folder
+
+
+BUNNY = Dataset(
+    "stanford-bunny", "stanford_bunny",
+    ("bun.conf", "bun000.ply", "bun045.ply", "bun090.ply", "bun180.ply", "bun270.ply", "bun315.ply", "chin.ply",
+     "top2.ply", "top3.ply"),
+    "the Stanford 3D Scanning Repository, http://graphics.stanford.edu/data/3Dscanrep/ (bunny range scans)",
+)  # fmt: skip
+LIDAR = Dataset(
+    "small-gicp",
+    "small_gicp",
+    ("source.ply", "target.ply", "T_target_source.txt"),
+    "the small_gicp project's test data, https://github.com/koide3/small_gicp (data/source.ply, target.ply)",
+)
+THREEDMATCH = Dataset(
+    "3dmatch-demo",
+    "geotransformer_3dmatch_demo",
+    ("src.npy", "ref.npy", "gt.npy"),
+    "the GeoTransformer demo data, https://github.com/qinzheng93/GeoTransformer (data/demo)",
+)
+DATASETS = {d.name: d for d in (BUNNY, LIDAR, THREEDMATCH)}
+
+
+def bunny_poses(folder: Path) -> dict[str, np.ndarray]:
+    """Scan-to-world transforms from bun.conf. The convention is a trap: p_world = R(q)^T p + t, i.e. the
+    conjugate of the quaternion as written (qx qy qz qw), then t (see the data README)."""
+    poses = {}
+    for line in (folder / "bun.conf").read_text().splitlines():
+        words = line.split()
+        if words and words[0] == "bmesh":
+            t, q = np.array(words[2:5], float), np.array(words[5:9], float)
+            poses[Path(words[1]).stem] = homogeneous(Rotation.from_quat(q).as_matrix().T, t)
+    return poses
+
+
+def bunny_pair(root: Path, target: str, source: str) -> ScanPair:
+    folder = BUNNY.require(root)
+    poses = bunny_poses(folder)
+    return ScanPair(
+        f"{target}<-{source}",
+        read_scan(folder / f"{source}.ply"),
+        read_scan(folder / f"{target}.ply"),
+        np.linalg.inv(poses[target]) @ poses[source],
+    )
+
+
+def lidar_pair(root: Path) -> ScanPair:
+    """The small_gicp pair, without its (0, 0, 0) no-return markers."""
+    folder = LIDAR.require(root)
+
+    def returns(points: np.ndarray) -> np.ndarray:
+        return points[np.any(points != 0, axis=1)]
+
+    return ScanPair(
+        "lidar",
+        returns(read_scan(folder / "source.ply")),
+        returns(read_scan(folder / "target.ply")),
+        nearest_rigid(np.loadtxt(folder / "T_target_source.txt")),
+    )
+
+
+def threedmatch_pair(root: Path) -> ScanPair:
+    """The 3DMatch demo pair: ref = gt @ src."""
+    folder = THREEDMATCH.require(root)
+    return ScanPair(
+        "3dmatch",
+        read_scan(folder / "src.npy"),
+        read_scan(folder / "ref.npy"),
+        nearest_rigid(np.load(folder / "gt.npy")),
+    )

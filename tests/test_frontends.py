@@ -1,0 +1,211 @@
+"""The ICP front-ends: every estimator in each of them, real pairs, global registration, and bad input."""
+
+import numpy as np
+import pytest
+
+import estimators
+from estimators import InvalidInputError
+from estimators.geometry import apply, homogeneous, rotation_about, rotation_error
+from experiments import datasets, frontends
+from experiments.config import load
+from experiments.frontends import CorrespondenceError
+from experiments.registration import perturbed_start, synthetic_pair
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def small_pair():
+    """Two synthetic partial views of the Feeder, 3,000 points each, and a start 10 degrees off."""
+    import dataclasses
+
+    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml")
+    experiment = dataclasses.replace(experiment, registration=dataclasses.replace(
+        experiment.registration, synthetic_points=3000))  # fmt: skip
+    pair = synthetic_pair(experiment)
+    return pair, perturbed_start(experiment, pair, 0)
+
+
+def _errors(T, truth):
+    return float(np.degrees(rotation_error(T[:3, :3], truth[:3, :3]))), float(np.linalg.norm(T[:3, 3] - truth[:3, 3]))
+
+
+def test_front_end_names():
+    assert {"kdtree", "open3d", "kiss-icp"} <= set(frontends.names())
+    with pytest.raises(KeyError, match="available: kdtree"):
+        frontends.make("nope")
+
+
+@pytest.mark.parametrize("frontend", ["kdtree", "open3d", "kiss-icp"])
+@pytest.mark.parametrize("estimator", estimators.names())
+def test_every_estimator_in_every_front_end(small_pair, frontend, estimator):
+    pair, start = small_pair
+    result = frontends.align(pair.source, pair.target, estimator=estimator, frontend=frontend, init=start, voxel=8.0)
+    rotation, translation = _errors(result.transform, pair.T_target_source)
+    assert rotation < 1.0 and translation < 3.0, (rotation, translation)  # 3,000 noisy points on a 322-unit part
+    assert result.iterations == len(result.history) > 0
+    assert result.history[0].pairs > 100
+
+
+def test_normals_give_direction_pairs_to_estimators_that_take_them(small_pair):
+    pair, start = small_pair
+    with_directions = frontends.align(pair.source, pair.target, estimator="dq", init=start, voxel=8.0, normals=True)
+    points_only = frontends.align(pair.source, pair.target, estimator="open3d-umeyama", init=start, voxel=8.0,
+                                  normals=True)  # fmt: skip
+    assert with_directions.ignored == () and points_only.ignored == ("directions",)
+    assert _errors(with_directions.transform, pair.T_target_source)[0] < 1.0
+    assert np.abs(with_directions.transform - points_only.transform).max() > 1e-6  # the normals changed the answer
+
+
+def test_kiss_icp_front_end_matches_kiss_icp_own_registration(small_pair):
+    from experiments.frontends.kiss import kiss_icp_own
+
+    pair, start = small_pair
+    ours = frontends.align(pair.source, pair.target, estimator="dq", frontend="kiss-icp", init=start, voxel=8.0,
+                           max_iterations=200)  # fmt: skip
+    theirs = kiss_icp_own(pair.source, pair.target, start, voxel=8.0)
+    assert _errors(ours.transform, theirs)[0] < 0.02
+    unweighted = frontends.align(pair.source, pair.target, estimator="open3d-umeyama", frontend="kiss-icp",
+                                 init=start, voxel=8.0)  # fmt: skip
+    assert unweighted.ignored == ("weights",)
+
+
+def test_ransac_recovers_a_motion_from_matches_with_outliers(rng):
+    from experiments.frontends.open3d_frontend import ransac
+
+    source = rng.uniform(-1, 1, (300, 3))
+    T = homogeneous(rotation_about([1, 2, 3], 1.0), [0.5, -0.2, 0.3])
+    target = apply(T, source) + 0.001 * rng.standard_normal(source.shape)
+    target[:150] = rng.uniform(-1, 1, (150, 3))  # half the matches are wrong
+    found = ransac(estimators.get("dq"), source, target, rng, rounds=5, batch=500, inlier_distance=0.01)
+    assert _errors(found, T)[0] < 0.05
+
+
+def test_ransac_never_feeds_a_degenerate_sample_to_the_estimator(rng):
+    from experiments.frontends.open3d_frontend import _plausible
+
+    a = rng.uniform(-1, 1, (1000, 3, 3))
+    a[:500, 2] = (a[:500, 0] + a[:500, 1]) / 2  # collinear triples
+    plausible = _plausible(a, a)
+    assert not plausible[:500].any() and plausible[500:].mean() > 0.5
+    estimators.get("dq").estimate(a[plausible], a[plausible])  # no DegenerateInputError
+
+
+# --- bad input --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("frontend", ["kdtree", "open3d", "kiss-icp"])
+def test_empty_cloud(frontend, small_pair):
+    pair, _ = small_pair
+    with pytest.raises(InvalidInputError, match="source cloud is empty"):
+        frontends.align(np.zeros((0, 3)), pair.target, frontend=frontend)
+
+
+@pytest.mark.parametrize("frontend", ["kdtree", "open3d", "kiss-icp"])
+def test_cloud_with_nan_points(frontend, small_pair):
+    pair, _ = small_pair
+    target = pair.target.copy()
+    target[7] = np.nan
+    with pytest.raises(InvalidInputError, match="target cloud has 1 points with NaN"):
+        frontends.align(pair.source, target, frontend=frontend)
+
+
+@pytest.mark.parametrize("frontend", ["kdtree", "open3d", "kiss-icp"])
+def test_no_pairs_within_the_gate(frontend, small_pair):
+    pair, _ = small_pair
+    far = homogeneous(np.eye(3), [1e4, 0, 0])
+    options = {} if frontend == "kiss-icp" else {"gate": 1.0}
+    with pytest.raises(CorrespondenceError, match="no source point lies within"):
+        frontends.align(pair.source, pair.target, frontend=frontend, init=far, **options)
+
+
+def test_too_few_pairs():
+    source = np.array([[0.0, 0, 0], [1, 0, 0]])
+    with pytest.raises(CorrespondenceError, match="found 2 pair"):
+        frontends.align(source, source + 0.01)
+
+
+def test_collinear_pairs_are_a_degenerate_error_not_a_pose():
+    line = np.linspace(0, 1, 50)[:, None] * [1.0, 0, 0]
+    with pytest.raises(estimators.DegenerateInputError):
+        frontends.align(line, line + 0.001)
+
+
+def test_large_clouds_run_without_dense_matrices(rng):
+    from experiments.models import feeder
+
+    points, _ = feeder().sample_surface(rng, 150_000)
+    T = homogeneous(rotation_about([0, 0, 1], 0.02), [1.0, 0, 0])
+    result = frontends.align(points, apply(T, points), estimator="dq", max_iterations=3)
+    assert result.iterations == 3 and result.history[0].pairs > 100_000
+
+
+# --- real pairs -------------------------------------------------------------------------------------------
+
+
+def _real(loader):
+    try:
+        return loader(datasets.data_dir())
+    except datasets.MissingDataError as error:
+        pytest.skip(str(error))
+
+
+POINT_TO_POINT = [n for n in estimators.names()]
+
+
+@pytest.mark.parametrize("estimator", POINT_TO_POINT)
+def test_bunny_pair_from_a_perturbed_start(estimator):
+    pair = _real(lambda root: datasets.bunny_pair(root, "bun000", "bun045"))
+    rng = np.random.default_rng(0)
+    centroid = pair.source.mean(axis=0)
+    R = rotation_about(rng.standard_normal(3), np.radians(10))
+    shift = rng.standard_normal(3)
+    start = pair.T_target_source @ homogeneous(R, centroid - R @ centroid + 0.01 * shift / np.linalg.norm(shift))
+    result = frontends.align(pair.source, pair.target, estimator=estimator, frontend="kdtree", init=start,
+                             voxel=0.002, max_iterations=200)  # fmt: skip
+    rotation, translation = _errors(result.transform, pair.T_target_source)
+    assert rotation < 1.0 and translation < 0.002, (rotation, translation)
+
+
+def test_global_registration_recovers_the_3dmatch_pair():
+    pair = _real(datasets.threedmatch_pair)
+    result = frontends.align(pair.source, pair.target, estimator="dq", frontend="open3d", global_registration=True,
+                             voxel=0.025, feature_voxel=0.025, seed=6, max_iterations=200)  # fmt: skip
+    rotation, translation = _errors(result.transform, pair.T_target_source)
+    assert rotation < 15 and translation < 0.3, (rotation, translation)
+    assert _errors(np.eye(4), pair.T_target_source)[0] > 15  # the identity start was outside the thresholds
+
+
+def test_registration_experiment_records_runs_history_and_failures(tmp_path, monkeypatch):
+    import dataclasses
+
+    import pandas as pd
+
+    from experiments import registration, runner
+
+    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml")
+    experiment = dataclasses.replace(
+        experiment, estimators=["dq", "open3d-umeyama"],
+        registration=dataclasses.replace(experiment.registration, synthetic_points=2000,
+                                         frontends=["kdtree", "kiss-icp"], voxel=8.0),
+    )  # fmt: skip
+    real_align = frontends.align
+
+    def failing_for_open3d(*args, estimator, frontend, **kwargs):
+        if estimator == "open3d-umeyama" and frontend == "kdtree":
+            raise CorrespondenceError("no pairs (injected)")
+        return real_align(*args, estimator=estimator, frontend=frontend, **kwargs)
+
+    monkeypatch.setattr(registration.frontends, "align", failing_for_open3d)
+    runner.run(experiment, tmp_path)
+    runs = pd.read_csv(tmp_path / "icp_synthetic.csv")
+    assert len(runs) == 2 * 2 + 1  # estimators x front-ends, and kiss-icp's own registration
+    failed = runs[runs.status != "ok"]
+    assert list(failed.estimator) == ["open3d-umeyama"] and failed.status.iloc[0] == "CorrespondenceError"
+    assert not failed.success.iloc[0] and failed.rotation_error_deg.isna().all()
+    assert runs[runs.status == "ok"].success.all()
+    history = pd.read_csv(tmp_path / "icp_synthetic_history.csv")
+    first = history[(history.frontend == "kdtree") & (history.estimator == "dq")]
+    assert first.iteration.iloc[0] == 0 and first.rotation_error_deg.iloc[0] > 5  # starts 10 degrees off
+    assert first.rotation_error_deg.iloc[-1] < 1
+    assert (tmp_path / "icp_synthetic.svg").is_file()
