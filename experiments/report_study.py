@@ -353,6 +353,17 @@ def which_estimator_section(ctx) -> str:
                 ),
             ]
         )
+    if ctx.provenance("icp_bunny") is not None:
+        runs = ctx.csv(ctx.config("icp_bunny").outputs["runs"].file)
+        solved = runs[runs.estimator == "dq"].groupby("frontend").success.sum()
+        evidence = ", ".join(f"{f} {int(n)}/{runs.pair.nunique()}" for f, n in solved.items())
+        rows.append(
+            [
+                "ICP on real scans",
+                "any estimator that minimises the joint cost; choose the front-end",
+                f"bunny pairs solved with `dq`: {evidence}; such estimators end at the same pose",
+            ]
+        )
     if ctx.provenance("mixed") is not None:
         rows.append(
             [
@@ -419,7 +430,11 @@ def registration_section(ctx) -> str:
                 row[f"`{estimator}`"] = summary + (f", {failed} failed" if failed else "")
             cells.append(row)
         table = pd.DataFrame(cells).drop_duplicates(subset="front-end").fillna("-")
-        lines += [_table(table), "", *_registration_findings(runs, study), ""]
+        lines += [_table(table), ""]
+        if runs.pair.nunique() > 1:
+            lines += ["Each pair, with `dq` (the other estimators using the same pairs agree to the spread below):", ""]
+            lines += [_per_pair(runs, study.frontends), ""]
+        lines += [*_registration_findings(runs, study), ""]
     return "\n".join(lines)
 
 
@@ -439,12 +454,13 @@ def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
     separate = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "faugeras-hebert")]
     joint_normals = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "dq")]
     if len(separate) and len(joint_normals):
+        worse = separate.success.sum() < joint_normals.success.sum()
         findings.append(
             f"- With normals as direction pairs, `dq`'s joint solve succeeds on {int(joint_normals.success.sum())} of "
             f"{len(joint_normals)} pairs; the Faugeras-Hebert separate solve, which takes its rotation from the "
             f"normals alone, on {int(separate.success.sum())} (median rotation error "
-            f"{_g(separate.rotation_error_deg.median())} degrees): estimated normals are too noisy to carry the "
-            "rotation by themselves."
+            f"{_g(separate.rotation_error_deg.median())} degrees)"
+            + (": estimated normals are too noisy to carry the rotation by themselves." if worse else ".")
         )
     own = runs[runs.estimator == OWN_KISS_ICP].set_index("pair")
     ours = runs[(runs.frontend == "kiss-icp") & (runs.estimator == "dq")].set_index("pair")
@@ -463,9 +479,28 @@ def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
         )
     ignored = runs[runs.ignored.fillna("") != ""]
     if len(ignored):
+        uses = []
+        for kind, group in ignored.groupby("ignored"):
+            names = ", ".join(f"`{e}`" for e in sorted(set(group.estimator)))
+            uses.append(f"{names} without {kind} in {', '.join(sorted(set(group.frontend)))}")
         findings.append(
-            "- Estimators that take no weights or no directions run without them where a front-end supplies them ("
-            + ", ".join(sorted({f"`{r.estimator}` without {r.ignored}" for r in ignored.itertuples()}))
-            + ")."
+            "- Estimators that take no weights or no directions run without them where a front-end supplies them: "
+            + "; ".join(uses)
+            + "."
         )
     return findings
+
+
+def _per_pair(runs: pd.DataFrame, frontends: list[str]) -> str:
+    """Rotation and translation error of `dq` on each pair in each front-end."""
+    rows = []
+    for pair, group in runs[runs.estimator == "dq"].groupby("pair", sort=False):
+        by_frontend = group.set_index("frontend")
+        cells = [
+            f"{_g(by_frontend.loc[f, 'rotation_error_deg'])} deg, {_g(by_frontend.loc[f, 'translation_error'])}"
+            if f in by_frontend.index
+            else "-"
+            for f in frontends
+        ]
+        rows.append([pair, *cells])
+    return _table(pd.DataFrame(rows, columns=["pair", *frontends]))
