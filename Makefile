@@ -32,8 +32,9 @@ reproduce: setup
 BENCH = $(BIN)/python -m pytest tests/benchmarks --benchmark-only -q
 
 bench: setup
-	$(BENCH) --benchmark-json=results/benchmarks.json
-	$(BIN)/rigidbench bench-report results/benchmarks.json --out results/benchmarks.md
+	mkdir -p .benchmarks
+	$(BENCH) --benchmark-json=.benchmarks/latest.json
+	$(BIN)/rigidbench bench-report .benchmarks/latest.json --out results/benchmarks.md --summary results/benchmarks.json
 
 # Compare a fresh run with the committed one; exits 1 on a regression beyond the noise band.
 bench-compare: setup

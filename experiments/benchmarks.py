@@ -108,7 +108,7 @@ def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
             ok = value <= target.bound
             met += ok
             shown = f"{value * 1e6:.2f} us" if target.reference is None else f"{value:.2f}x"
-            cells.append(f"{shown} {'met' if ok else f'missed ({value / target.bound:.1f}x over)'}")
+            cells.append(f"{shown} {'met' if ok else f'missed ({value / target.bound:.2f}x over)'}")
         rows.append(cells)
     return _table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in BUILT_INS)])), met, checked
 
@@ -160,12 +160,25 @@ def render(frame: pd.DataFrame, machine: dict) -> str:
     )
 
 
-def write_report(json_path: Path, markdown_path: Path) -> Path:
+def slim(document: dict) -> dict:
+    """The pytest-benchmark document without each benchmark's raw round times (tens of MB for this suite)."""
+    benchmarks = [bench | {"stats": {k: v for k, v in bench["stats"].items() if k != "data"}}
+                  for bench in document["benchmarks"]]  # fmt: skip
+    return document | {"benchmarks": benchmarks}
+
+
+def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None = None) -> list[Path]:
+    """results/benchmarks.md from a pytest-benchmark run, and optionally its slimmed JSON to commit."""
     from .results import write_atomically
 
     frame, machine = load(json_path)
     write_atomically(markdown_path, render(frame, machine))
-    return markdown_path
+    written = [markdown_path]
+    if summary_path is not None:
+        document = slim(json.loads(Path(json_path).read_text()))
+        write_atomically(summary_path, json.dumps(document, indent=1, sort_keys=True) + "\n")
+        written.append(summary_path)
+    return written
 
 
 def _normalised(frame: pd.DataFrame) -> pd.Series:

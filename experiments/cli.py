@@ -84,7 +84,8 @@ def _diff(args: argparse.Namespace) -> int:
 def _bench_report(args: argparse.Namespace) -> int:
     from . import benchmarks
 
-    print(f"wrote {benchmarks.write_report(args.json, args.out)}")
+    for path in benchmarks.write_report(args.json, args.out, args.summary):
+        print(f"wrote {path}")
     return 0
 
 
@@ -146,6 +147,7 @@ def parser() -> argparse.ArgumentParser:
     report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")
     report.add_argument("json", type=Path)
     report.add_argument("--out", type=Path, default=RESULTS_DIR / "benchmarks.md")
+    report.add_argument("--summary", type=Path, default=None, help="also write the JSON without raw round times")
     report.set_defaults(run=_bench_report)
     compare = commands.add_parser("bench-compare", help="flag benchmarks that regressed against a baseline run")
     compare.add_argument("baseline", type=Path)

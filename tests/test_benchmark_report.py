@@ -53,7 +53,7 @@ def test_report_says_met_and_missed(tmp_path):
     assert main(["bench-report", str(path), "--out", str(out)]) == 0
     text = out.read_text()
     assert "0.90 us met" in text  # batch per problem <= 1 us
-    assert "4.00x missed (8.0x over)" in text  # single N = 30 against half a plain SVD fit
+    assert "4.00x missed (8.00x over)" in text  # single N = 30 against half a plain SVD fit
     assert "Test CPU" in text and "not measured" in text
 
 
@@ -65,3 +65,16 @@ def test_compare_normalises_by_the_runs_own_reference(tmp_path, capsys):
     assert main(["bench-compare", str(baseline), str(regressed)]) == 1
     out = capsys.readouterr()
     assert "REGRESSION" in out.out and "batch[dq-30]" in out.out and "30%" in out.err
+
+
+def test_summary_json_drops_the_raw_rounds(tmp_path):
+    document = _document()
+    for bench in document["benchmarks"]:
+        bench["stats"]["data"] = [0.1] * 1000
+    path = _write(tmp_path, "raw.json", document)
+    assert (
+        main(["bench-report", str(path), "--out", str(tmp_path / "b.md"), "--summary", str(tmp_path / "s.json")]) == 0
+    )
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert all("data" not in b["stats"] and "median" in b["stats"] for b in summary["benchmarks"])
+    assert benchmarks.load(tmp_path / "s.json")[0].equals(benchmarks.load(path)[0])
