@@ -26,7 +26,7 @@ REFERENCE = (
 )
 def solve(m: Moments) -> np.ndarray:
     """Arun's H = sum q q'^T (eq. 11) and X = V U^T (eq. 13); Umeyama's S (eqs. 39-43) keeps det(R) = +1."""
-    H = m.centred_cross + m.direction_cross
+    H = m.cross_covariance
     U, _, Vt = np.linalg.svd(H)
     V, Ut = np.swapaxes(Vt, -1, -2), np.swapaxes(U, -1, -2)
     reflection_fix = np.ones((*H.shape[:-2], 3))

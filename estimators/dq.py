@@ -48,7 +48,7 @@ def solve(m: Moments) -> np.ndarray:
     # Step 3: r is the eigenvector of A's largest eigenvalue (eqs. 46, 50), polished by one Newton step on
     # the rotation (A is 2 L(H) + const I for the centred cross-covariance H, see the module notes); s from
     # eq. 45.
-    r = rotation_quaternion(A, m.centred_cross + m.direction_cross)
+    r = rotation_quaternion(A, m.cross_covariance)
     s = -(inverse_C2_sym * C3 @ r[..., None])[..., 0]
     # Step 4: T from (r, s) (eqs. 17-20), in the reference frames, then back to the given ones. r is a unit
     # eigenvector and r^T s = -r^T C3 r / (4 sum beta) = 0 because C3 is skew-symmetric (eq. 44).

@@ -41,7 +41,7 @@ method itself cannot solve the problem, even where the data determine it, so it 
 )
 def solve(m: Moments) -> np.ndarray:
     """R = M (M^T M)^(-1/2) from the eigen-decomposition of M^T M; the rank-two form where M is near singular."""
-    M = np.swapaxes(m.centred_cross + m.direction_cross, -1, -2)
+    M = np.swapaxes(m.cross_covariance, -1, -2)
     eigenvalues, U = np.linalg.eigh(np.swapaxes(M, -1, -2) @ M)
     eigenvalues, U = eigenvalues[..., ::-1], U[..., ::-1]  # descending: l1 >= l2 >= l3
     images = M @ U

@@ -50,7 +50,7 @@ def solve(m: Moments) -> np.ndarray:
     The translation is the measured centroid minus the rotated model centroid (Sec. 2.C, scale fixed at 1).
     Direction pairs add to M as centred point pairs do.
     """
-    S = m.centred_cross + m.direction_cross
+    S = m.cross_covariance
     N = np.tensordot(S, _N_BASIS, axes=([-2, -1], [0, 1]))  # N is linear in S: one product for any batch
     R = dualquat.rotation_matrix(rotation_quaternion(N, S, scalar_first=True))
     return homogeneous(R, m.translation(R))

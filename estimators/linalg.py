@@ -1,6 +1,6 @@
 """Batched small linear algebra for the quaternion estimators, without one LAPACK call per matrix.
 
-`principal_eigenvector` finds the eigenvector of the largest eigenvalue of symmetric 4x4 matrices the way
+`rotation_quaternion` finds the eigenvector of the largest eigenvalue of symmetric 4x4 matrices the way
 Theobald's QCP method does (Theobald 2005, Acta Cryst. A61:478-480): Newton's method on the characteristic
 polynomial from an upper bound of the spectrum, then the eigenvector as a column of the adjugate of
 (A - lambda I). Problems where that is not accurate (the top eigenvalue is not well separated, or Newton did
@@ -59,18 +59,6 @@ def _cofactor_columns(m: dict) -> dict:
     }
 
 
-def principal_eigenvector(A: np.ndarray) -> np.ndarray:
-    """Unit eigenvector (..., 4) of the largest eigenvalue of symmetric A (..., 4, 4), sign with v[3] >= 0.
-
-    Small batches go to LAPACK's eigh; larger ones to the Newton-adjugate solve (not polished: see
-    `rotation_quaternion` for the polished version the estimators use).
-    """
-    A = np.asarray(A, dtype=float)
-    flat = A.reshape(-1, 4, 4)
-    vector = np.linalg.eigh(flat)[1][..., :, -1] if len(flat) < SMALL_BATCH else _newton_eigenvector(flat)
-    return _positive_scalar(vector).reshape(*A.shape[:-2], 4)
-
-
 def rotation_quaternion(A: np.ndarray, H: np.ndarray, scalar_first: bool = False) -> np.ndarray:
     """The rotation quaternion (scalar last) that is the top eigenvector of A, to SVD accuracy.
 
@@ -80,14 +68,11 @@ def rotation_quaternion(A: np.ndarray, H: np.ndarray, scalar_first: bool = False
     """
     A = np.asarray(A, dtype=float)
     flat = A.reshape(-1, 4, 4)
-    if len(flat) < SMALL_BATCH:
-        vector = np.linalg.eigh(flat)[1][..., :, -1]
-        if scalar_first:
-            vector = np.roll(vector, -1, axis=-1)
-    else:
-        vector = _newton_eigenvector(flat)
-        if scalar_first:
-            vector = np.roll(vector, -1, axis=-1)
+    small = len(flat) < SMALL_BATCH
+    vector = np.linalg.eigh(flat)[1][..., :, -1] if small else _newton_eigenvector(flat)
+    if scalar_first:
+        vector = np.roll(vector, -1, axis=-1)
+    if not small:
         vector = polish_rotation(vector, np.asarray(H, dtype=float).reshape(-1, 3, 3))
     return _positive_scalar(vector).reshape(*A.shape[:-2], 4)
 

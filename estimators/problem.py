@@ -245,16 +245,12 @@ class Moments:
             measured = measured - measured_origin[..., None, :]
         # Sums over the points as matrix-vector products: much faster than strided reductions.
         if problem.unit_point_weights:
-            weighted, weight = model, np.full(batch_shape, float(model.shape[-2]))
             b = _ones(model.shape[-2])
+            weighted, weight = model, np.full(batch_shape, float(model.shape[-2]))
+            model_square, measured_square = _sum_of_squares(model), _sum_of_squares(measured)
         else:
             b = problem.point_weights
             weighted, weight = model * b[..., None], b.sum(axis=-1)
-        measured_t = np.swapaxes(measured, -1, -2)
-        measured_sum = (measured_t @ b[..., None])[..., 0]
-        if problem.unit_point_weights:
-            model_square, measured_square = _sum_of_squares(model), _sum_of_squares(measured)
-        else:
             model_square = np.einsum("...ni,...ni,...n->...", model, model, b)
             measured_square = np.einsum("...ni,...ni,...n->...", measured, measured, b)
         if problem.has_directions:
@@ -267,7 +263,7 @@ class Moments:
             model_origin=model_origin,
             measured_origin=measured_origin,
             model_sum=(np.swapaxes(model, -1, -2) @ b[..., None])[..., 0],
-            measured_sum=measured_sum,
+            measured_sum=(np.swapaxes(measured, -1, -2) @ b[..., None])[..., 0],
             model_square=model_square,
             measured_square=measured_square,
             cross=np.swapaxes(weighted, -1, -2) @ measured,
@@ -299,6 +295,11 @@ class Moments:
     def centred_cross(self) -> np.ndarray:
         """sum b (p0 - c0)(p - c)^T about the weighted centroids."""
         return self._centred(self.cross, self.model_sum, self.measured_sum)
+
+    @cached_property
+    def cross_covariance(self) -> np.ndarray:
+        """H = sum b (p0 - c0)(p - c)^T + sum a n0 n^T: what the rotation of the joint cost E maximises."""
+        return self.centred_cross + self.direction_cross
 
     def translation(self, R: np.ndarray) -> np.ndarray:
         """The least-squares translation for a given rotation: t = c - R c0 (centroids of the points)."""
@@ -378,14 +379,14 @@ def require_determined(problem: Problem) -> None:
     # A full-rank cross-covariance H settles it for most problems. Where H is close to rank deficient, look
     # at each side's scatter: exactly collinear model points give an H whose second singular value is only
     # the noise (or the rounding of coordinates far from the origin) times the line's length.
-    suspicious = cross_rank_below_two(m.centred_cross + m.direction_cross, SUSPICIOUS**2)
+    suspicious = cross_rank_below_two(m.cross_covariance, SUSPICIOUS**2)
     if not suspicious.any():
         return
     for side in ("model", "measured"):
         flat = rank_below_two(_feature_scatter(problem, m, side)) & suspicious
         if flat.any():
             raise DegenerateInputError(_underdetermined(side, flat, batch_shape))
-    singular = cross_rank_below_two(m.centred_cross + m.direction_cross)
+    singular = cross_rank_below_two(m.cross_covariance)
     if singular.any():
         raise DegenerateInputError(
             f"{batch_location(singular, batch_shape)}the cross-covariance of model and measured features has "
