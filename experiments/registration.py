@@ -62,7 +62,7 @@ def perturbed_start(experiment: Experiment, pair: ScanPair, index: int) -> np.nd
 
 def _frontend_options(study, variant: str, seed: int) -> tuple[str, dict]:
     name = variant.split("+")[0]
-    options = {"seed": seed}
+    options = {} if name == "kiss-icp" else {"seed": seed}  # kiss-icp draws no random numbers
     if study.voxel:
         options["voxel"] = study.voxel
     if study.gate and name in ("kdtree", "open3d"):

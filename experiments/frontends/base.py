@@ -68,11 +68,12 @@ def check_cloud(points, name: str) -> np.ndarray:
     return array
 
 
-def spacing(points: np.ndarray, rng: np.random.Generator, sample: int = 2000) -> float:
-    """Median distance from a point to its nearest neighbour, from a sample of the points."""
+def spacing(points: np.ndarray, rng: np.random.Generator, sample: int = 2000, tree=None) -> float:
+    """Median distance from a point to its nearest neighbour, from a sample of the points (`tree`: a cKDTree
+    of `points` the caller already has)."""
     from scipy.spatial import cKDTree
 
-    tree = cKDTree(points)
+    tree = tree if tree is not None else cKDTree(points)
     probe = points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
     distances, _ = tree.query(probe, k=2)
     return float(np.median(distances[:, 1]))

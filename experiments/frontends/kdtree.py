@@ -42,7 +42,7 @@ class KDTreeFrontend:
         self.target = target
         self.tree = cKDTree(target)
         self.gate = self.gate or 0.25 * float(np.ptp(target, axis=0).max())
-        self.min_gate = self.min_gate or 2 * spacing(target, self.rng)
+        self.min_gate = self.min_gate or 2 * spacing(target, self.rng, tree=self.tree)
         if self.normals:
             self.source_normals = estimate_normals(self.source, cKDTree(self.source), self.neighbours)
             self.target_normals = estimate_normals(target, self.tree, self.neighbours)

@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from estimators.geometry import apply
 
-from .base import CorrespondenceError, Correspondences, spacing
+from .base import CorrespondenceError, Correspondences
 
 
 class KissICPFrontend:
@@ -30,16 +30,13 @@ class KissICPFrontend:
         voxel: float | None = None,
         max_points_per_voxel: int = 20,
         initial_threshold: float | None = None,
-        min_motion: float | None = None,
-        seed: int = 0,
     ) -> None:
         from kiss_icp import mapping, threshold, voxelization
         from kiss_icp.config import KISSConfig
 
         self._mapping, self._threshold, self._voxelization, self._config = mapping, threshold, voxelization, KISSConfig
         self.voxel, self.max_points_per_voxel = voxel, max_points_per_voxel
-        self.initial_threshold, self.min_motion = initial_threshold, min_motion
-        self.rng = np.random.default_rng(seed)
+        self.initial_threshold = initial_threshold
 
     def prepare(self, source: np.ndarray, target: np.ndarray) -> None:
         extent = float(np.ptp(target, axis=0).max())
@@ -55,7 +52,6 @@ class KissICPFrontend:
         self.tree = cKDTree(self.map_points)
         config = self._config()
         config.adaptive_threshold.initial_threshold = self.initial_threshold or 0.05 * extent
-        config.adaptive_threshold.min_motion_th = self.min_motion or spacing(target, self.rng)
         config.data.max_range = extent
         self.threshold = self._threshold.AdaptiveThreshold(config)
 
