@@ -4,16 +4,22 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test lint check reproduce bench bench-compare clean
+.PHONY: setup lock test lint check reproduce bench bench-compare clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml scripts/system-libs.sh
+# Every dependency comes from requirements.lock at its exact version and hash (the environment the committed
+# results were made in); the project itself is installed on top, without resolving anything again.
+$(STAMP): pyproject.toml requirements.lock scripts/system-libs.sh
 	bash scripts/system-libs.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[all,dev]'
+	$(BIN)/python -m pip install --quiet --require-hashes -r requirements.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+# Re-resolve requirements.lock to the newest versions pyproject.toml allows; then `make reproduce` and commit both.
+lock:
+	bash scripts/lock.sh
 
 lint: setup
 	$(BIN)/ruff check estimators experiments tests examples

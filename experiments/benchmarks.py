@@ -169,7 +169,7 @@ def slim(document: dict) -> dict:
 
 def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None = None) -> list[Path]:
     """results/benchmarks.md from a pytest-benchmark run, and optionally its slimmed JSON to commit."""
-    from .results import write_atomically
+    from .resultset import write_atomically
 
     frame, machine = load(json_path)
     write_atomically(markdown_path, render(frame, machine))

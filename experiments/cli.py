@@ -1,7 +1,9 @@
 """The `rigidbench` command line: each subcommand calls one library function and prints its outcome."""
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -68,7 +70,7 @@ def _diff(args: argparse.Namespace) -> int:
 
     try:
         drifts = results.diff_results(args.expected, args.actual, config.all_configs(args.configs))
-    except results.MissingResultError as error:
+    except (results.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
     failures = [d for d in drifts if not d.loose]
@@ -157,8 +159,15 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _terminate(number: int, _frame) -> None:
+    # SIGTERM as an exception, so that a killed run cleans up its temporary files as an interrupted one does.
+    raise SystemExit(128 + number)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
         return args.run(args)
     except KeyError as error:  # unknown estimator: the message lists the available ones
@@ -167,6 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:  # config errors and invalid inputs carry a message meant for the user
         print(f"rigidbench: {error}", file=sys.stderr)
         return 2
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

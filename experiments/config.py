@@ -8,6 +8,7 @@ and its hash identifies the result's provenance.
 import dataclasses
 import hashlib
 import json
+import math
 import tomllib
 import types
 import typing
@@ -17,15 +18,59 @@ from typing import Any, Literal
 
 SCHEMA_VERSION = 1
 
-OUTPUT_ROLES = {
-    "monte-carlo": ("sd", "agreement"),
-    "timing": ("timing",),
-    "noise-sweep": ("errors", "paired"),
-    "degenerate": ("outcomes",),
-    "mixed": ("errors", "paired"),
-    "registration": ("runs", "history"),
-}
-"""The tables each kind of experiment writes; a config names their files and tolerances."""
+_REGISTRATION_RUN = ("pair", "frontend", "estimator")
+TABLES: dict[str, dict[str, tuple[str, ...]]] = {
+    "monte-carlo": {
+        "sd": ("estimator", "n_points", "sd_x", "sd_y", "sd_z", "sd_theta_deg", "pooled_sd_x", "pooled_sd_y",
+               "pooled_sd_z", "pooled_sd_theta_deg"),
+        "agreement": ("estimator", "n_points", "reference", "max_translation_difference",
+                      "max_rotation_difference_deg"),
+    },
+    "timing": {
+        "timing": ("estimator", "n_samples", "n_points", "n_directions", "median_s", "per_problem_batched_s",
+                   "batch_size", "repeats"),
+    },
+    "noise-sweep": {
+        "errors": ("scene", "noise_kind", "n_points", "noise", "estimator", "trials", "failed", "median_rotation_deg",
+                   "p95_rotation_deg", "median_translation", "p95_translation"),
+        "paired": ("scene", "noise_kind", "n_points", "noise", "estimator", "reference", "trials", "same_to_rounding",
+                   "median_rotation_difference_deg", "ci_low_deg", "ci_high_deg", "differs", "equivalent",
+                   "max_estimate_difference_deg"),
+    },
+    "degenerate": {
+        "outcomes": ("case", "closeness", "noise", "estimator", "mode", "regime", "trials", "correct", "optimal",
+                     "reflection", "wrong", "DegenerateInputError", "other error", "median_rotation_deg",
+                     "max_rotation_deg", "median_rms", "other_errors"),
+    },
+    "mixed": {
+        "errors": ("n_points", "n_directions", "direction_weight", "estimator", "features", "trials", "failed",
+                   "median_rotation_deg", "p95_rotation_deg", "median_translation", "p95_translation"),
+        "paired": ("n_points", "n_directions", "direction_weight", "comparison", "metric", "estimator", "other",
+                   "trials", "median_difference", "ci_low", "ci_high", "differs", "median", "other_median"),
+    },
+    "registration": {
+        "runs": (*_REGISTRATION_RUN, "status", "converged", "iterations", "rotation_error_deg", "translation_error",
+                 "success", "ignored", "wall_s"),
+        "history": (*_REGISTRATION_RUN, "iteration", "pairs", "rotation_error_deg", "translation_error"),
+    },
+}  # fmt: skip
+"""The tables each kind of experiment writes (by role) and their columns; a config names their files, their
+identifier columns and their tolerances, and may name no column that is not here."""
+
+KINDS_WITH_FIGURES = ("timing", "noise-sweep", "degenerate", "mixed", "registration")
+"""The kinds that draw a figure (`figures.FIGURES`); a config of another kind may not name one."""
+
+
+def plain_file_name(name: str, suffix: str) -> bool:
+    """True for a visible file name with `suffix` and no folder part, so that it stays inside the results folder."""
+    return (
+        name.endswith(suffix)
+        and len(name) > len(suffix)
+        and Path(name).name == name
+        and not name.startswith(".")
+        and "\\" not in name
+        and "/" not in name
+    )
 
 
 class ConfigError(ValueError):
@@ -227,38 +272,91 @@ class RegistrationStudy:
 
 @dataclass(frozen=True)
 class Tolerance:
-    """How far a regenerated numeric cell may drift: |a - e| <= absolute + relative |e|."""
+    """How far a regenerated numeric cell may drift: |a - e| <= absolute + relative |e| by default.
+
+    Every column is of one of three classes, and each config says beside its tolerances which and why: exact
+    (both zero: identifiers, counts no rounding can change), statistical (Monte Carlo quantities, stable to
+    rounding: tight tolerances) and rounding-level (errors at the eps scale, agreement between estimators,
+    answers on data that do not determine them). A rounding-level column is compared as an order of magnitude
+    (`decades`: |log10(a / e)| at most this, or |a - e| <= absolute) or against a bound (`at_most`: both the
+    committed and the regenerated value at most this), never value to value.
+    """
 
     absolute: float = 0.0
     relative: float = 0.0
     # A loose column (wall-clock timings) is reported when it drifts but never fails the diff.
     loose: bool = False
+    decades: float | None = None
+    at_most: float | None = None
 
     def problems(self) -> list[tuple[str, str]]:
         if self.absolute < 0 or self.relative < 0:
             return [("absolute", "non-negative tolerances")]
+        if self.decades is not None and (self.decades <= 0 or self.relative or self.at_most is not None):
+            return [("decades", "a positive number of decades, with at most an absolute floor beside it")]
+        if self.at_most is not None and (self.absolute or self.relative or self.loose):
+            return [("at_most", "a bound alone: a rounding-level column is not also compared value to value")]
         return []
+
+    def accepts(self, expected: float, actual: float) -> bool:
+        if math.isnan(expected) or math.isnan(actual):
+            return math.isnan(expected) and math.isnan(actual)
+        if self.at_most is not None:
+            return expected <= self.at_most and actual <= self.at_most
+        if abs(actual - expected) <= self.absolute + self.relative * abs(expected):
+            return True
+        return (
+            self.decades is not None
+            and expected > 0
+            and actual > 0
+            and abs(math.log10(actual / expected)) <= self.decades
+        )
+
+    def describe(self) -> str:
+        if self.at_most is not None:
+            return f"at most {self.at_most:g}"
+        if self.decades is not None:
+            return f"{self.decades:g} decade(s) or abs {self.absolute:g}"
+        return f"abs {self.absolute:g} + rel {self.relative:g}"
 
 
 @dataclass(frozen=True)
 class Output:
-    """One result table: its file name in the results folder, its key columns and per-column tolerances."""
+    """One result table: its file name in the results folder, its key columns and per-column tolerances.
+
+    Where a table's rows differ in class (noise-free rows carry rounding-level errors where noisy rows carry
+    statistical ones), the table names the column that says each row's regime (`regime_column`), and
+    `regime_tolerance[regime][column]` overrides the column's tolerance in the rows of that regime.
+    """
 
     file: str
     identifiers: list[str]
     tolerance: dict[str, Tolerance] = field(default_factory=dict)
     default_tolerance: Tolerance = Tolerance(absolute=1e-12, relative=1e-9)
+    regime_column: str = ""
+    regime_tolerance: dict[str, dict[str, Tolerance]] = field(default_factory=dict)
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
-        if not self.file.endswith(".csv") or "/" in self.file:
-            out.append(("file", "a plain file name ending in .csv"))
+        if not plain_file_name(self.file, ".csv"):
+            out.append(("file", "a plain file name ending in .csv (no folder, not hidden): it is written inside --out"))
         if not self.identifiers:
             out.append(("identifiers", "at least one identifier column"))
+        elif duplicated := sorted({c for c in self.identifiers if self.identifiers.count(c) > 1}):
+            out.append(("identifiers", f"each column once; listed more than once: {', '.join(duplicated)}"))
+        if self.regime_tolerance and not self.regime_column:
+            out.append(("regime_column", "the column that names each row's regime, for [regime_tolerance]"))
         return out
 
-    def tolerance_of(self, column: str) -> Tolerance:
+    def tolerance_of(self, column: str, regime: str | None = None) -> Tolerance:
+        if regime is not None and column in self.regime_tolerance.get(regime, {}):
+            return self.regime_tolerance[regime][column]
         return self.tolerance.get(column, self.default_tolerance)
+
+    def columns_named(self) -> set[str]:
+        """Every column this output's settings refer to: they must exist in the table its kind writes."""
+        named = {*self.identifiers, *self.tolerance, *(c for t in self.regime_tolerance.values() for c in t)}
+        return named | ({self.regime_column} if self.regime_column else set())
 
 
 @dataclass(frozen=True)
@@ -266,7 +364,7 @@ class Experiment:
     name: str
     kind: Literal["monte-carlo", "timing", "noise-sweep", "degenerate", "mixed", "registration"]
     description: str
-    outputs: dict[str, Output]  # keyed by the table's role in its kind (OUTPUT_ROLES)
+    outputs: dict[str, Output]  # keyed by the table's role in its kind (TABLES)
     schema_version: int = SCHEMA_VERSION
     seed: int = 0
     estimators: list[str] | Literal["all"] = "all"
@@ -291,11 +389,26 @@ class Experiment:
             out.append(("sizes", "a non-empty list of positive sizes"))
         if self.seed < 0:
             out.append(("seed", "a non-negative integer seed"))
-        if self.figure and not self.figure.endswith(".svg"):
-            out.append(("figure", "an .svg file name"))
-        if set(self.outputs) != set(OUTPUT_ROLES[self.kind]):
-            roles = ", ".join(f"[outputs.{r}]" for r in OUTPUT_ROLES[self.kind])
+        if self.figure and not plain_file_name(self.figure, ".svg"):
+            out.append(("figure", "a plain .svg file name (no folder, not hidden): it is written inside --out"))
+        if self.figure and self.kind not in KINDS_WITH_FIGURES:
+            out.append(("figure", f"no figure: a {self.kind} experiment draws none (leave the key out)"))
+        if isinstance(self.estimators, list):
+            if not self.estimators:
+                out.append(("estimators", 'at least one estimator name, or "all"'))
+            elif duplicated := sorted({n for n in self.estimators if self.estimators.count(n) > 1}):
+                out.append(("estimators", f"each estimator once; listed more than once: {', '.join(duplicated)}"))
+        tables = TABLES[self.kind]
+        if set(self.outputs) != set(tables):
+            roles = ", ".join(f"[outputs.{r}]" for r in tables)
             out.append(("outputs", f"exactly the tables {roles} for a {self.kind} experiment"))
+        for role, output in self.outputs.items():
+            if unknown := sorted(output.columns_named() - set(tables.get(role, output.columns_named()))):
+                out.append((f"outputs.{role}", f"columns of the {role} table ({', '.join(tables[role])}); "
+                                               f"no such column: {', '.join(unknown)}"))  # fmt: skip
+        files = [o.file for o in self.outputs.values()] + ([self.figure] if self.figure else [])
+        if shared := sorted({f for f in files if files.count(f) > 1}):
+            out.append(("outputs", f"one file per table and figure; {', '.join(shared)} is named twice"))
         from_vertices = self.kind in ("monte-carlo", "mixed") and self.scene.points_from == "vertices"
         if from_vertices and max(self.sizes, default=0) > 32:
             out.append(("sizes", "at most 32 points when drawing from the Feeder's 32 vertices"))
@@ -325,12 +438,12 @@ def _describe(hint: Any) -> str:
         count = f"{len(args)} " if origin is tuple and Ellipsis not in args else ""
         return f"a list of {count}{_describe(args[0])} values"
     if origin in (types.UnionType, typing.Union):
-        return " or ".join(_describe(a) for a in typing.get_args(hint))
+        return " or ".join(_describe(a) for a in typing.get_args(hint) if a is not type(None))
     if origin is dict:
         return "a table"
     if dataclasses.is_dataclass(hint):
         return "a table"
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(hint, str(hint))
+    return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}.get(hint, str(hint))
 
 
 def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
@@ -343,6 +456,8 @@ def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
             except ConfigError:
                 continue
         raise fail
+    if hint is type(None) and value is None:  # optional settings, as the provenance JSON stores them
+        return None
     if origin is Literal:
         if value in args:
             return value
@@ -364,6 +479,8 @@ def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
         items = [_coerce(h, v, f"{key}[{i}]", file) for i, (h, v) in enumerate(zip(item_hints, value, strict=True))]
         return tuple(items) if origin is tuple else items
     if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
+        if not math.isfinite(value):  # TOML has nan and inf; no setting of an experiment means either
+            raise ConfigError(file, key, "a finite number", value)
         return float(value)
     if hint is int and isinstance(value, int) and not isinstance(value, bool):
         return value
@@ -388,28 +505,43 @@ def build(cls: type, data: dict[str, Any], file: Path | str, where: str = "") ->
             raise ConfigError(file, prefix + name, f"a value ({_describe(hints[name])}); the key is required")
     obj = cls(**values)
     for key, expected in getattr(obj, "problems", list)():
-        raise ConfigError(file, prefix + key, expected, getattr(obj, key))
+        raise ConfigError(file, prefix + key, expected, getattr(obj, key, dataclasses.MISSING))
     return obj
 
 
-def load(path: Path | str) -> Experiment:
-    """Read and validate one experiment config file."""
+def load(path: Path | str, overrides: dict[str, Any] | None = None) -> Experiment:
+    """Read and validate one experiment config file, with `overrides` (a nested table, as in the TOML) merged
+    over it before validation: how tests and sweeps shrink a config without editing its text."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError(path, "", "an existing config file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(path, "", f"a readable config file ({error})") from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(path, "", f"valid TOML ({error})") from None
-    experiment = build(Experiment, data, path)
+    experiment = build(Experiment, _merged(data, overrides or {}), path)
     if experiment.name != path.stem:
         raise ConfigError(path, "name", f"the file's own name {path.stem!r}", experiment.name)
     return experiment
+
+
+def _merged(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    merged = dict(data)
+    for key, value in overrides.items():
+        both_tables = isinstance(value, dict) and isinstance(merged.get(key), dict)
+        merged[key] = _merged(merged[key], value) if both_tables else value
+    return merged
 
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 
 
 def all_configs(directory: Path = CONFIG_DIR) -> list[Experiment]:
-    """Every experiment config in `directory`, sorted by name."""
-    return [load(p) for p in sorted(directory.glob("*.toml"))]
+    """Every experiment config in `directory`, sorted by name; a missing or empty folder is a ConfigError."""
+    directory = Path(directory)
+    paths = sorted(directory.glob("*.toml")) if directory.is_dir() else []
+    if not paths:
+        raise ConfigError(directory, "", "a folder holding experiment configs (*.toml)")
+    return [load(p) for p in paths]

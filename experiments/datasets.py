@@ -23,6 +23,10 @@ class MissingDataError(FileNotFoundError):
     """A dataset's files are not in the data directory; the message says which and where to get them."""
 
 
+class DatasetError(ValueError):
+    """A request the dataset cannot answer, such as a scan it does not have; the message says what it does have."""
+
+
 def data_dir(explicit: Path | str | None = None) -> Path:
     """The data directory: the explicit one, else $RIGIDBENCH_DATA, else ../shared/data beside the project."""
     if explicit is not None:
@@ -100,10 +104,23 @@ def bunny_poses(folder: Path) -> dict[str, np.ndarray]:
 
 
 def bunny_pair(root: Path, target: str, source: str) -> ScanPair:
+    """The bunny scans `target` and `source`, plain names from bun.conf such as "bun000" (never paths: a pair name
+    cannot reach outside the dataset folder), with their relative ground truth."""
     folder = BUNNY.require(root)
     poses = bunny_poses(folder)
+    pair = f"{target}<-{source}"
+    for name in (target, source):
+        if Path(name).name != name or name in ("", ".", "..") or "\\" in name:
+            raise DatasetError(f"bunny pair {pair!r}: {name!r} is not a scan name; write pairs of plain names from "
+                               f"bun.conf, such as 'bun000<-bun045'")  # fmt: skip
+        if name not in poses:
+            raise DatasetError(f"bunny pair {pair!r}: no scan {name!r} in {folder / 'bun.conf'}; available: "
+                               f"{', '.join(sorted(poses))}")  # fmt: skip
+        if not (folder / f"{name}.ply").is_file():
+            raise MissingDataError(f"dataset {BUNNY.name!r} is missing {name}.ply in {folder}. Get it from "
+                                   f"{BUNNY.source}")  # fmt: skip
     return ScanPair(
-        f"{target}<-{source}",
+        pair,
         read_scan(folder / f"{source}.ply"),
         read_scan(folder / f"{target}.ply"),
         np.linalg.inv(poses[target]) @ poses[source],

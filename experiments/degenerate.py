@@ -20,6 +20,7 @@ import pandas as pd
 
 import estimators
 from estimators.geometry import apply, cost, rotation_error
+from estimators.problem import DEGENERACY_TOLERANCE
 
 from . import scenes
 from .config import Experiment
@@ -112,6 +113,26 @@ def classify(T, T_true, errors, costs, best_costs, noise: float, study) -> list[
     return outcomes
 
 
+ROUNDING_SHARE = 1e-7
+"""Statistics of noisy rows are diffed to a relative 1e-6; a row whose data carry rounding of more than this
+share of the noise (eps / (closeness x noise): coordinates rounded at distance ~1 from a set of size
+`closeness`, or a rotation about a line from points `closeness` off it) is rounding-level instead."""
+
+
+def regime(case: str, closeness: float, noise: float, guarded: bool) -> str:
+    """How a row's numbers behave across platforms, from the case alone (never from the results):
+    'undetermined' (a raw solve of model features that do not fix the rotation to double precision: rounding
+    picks the answer), 'rounding' (errors are the rounding of the data: noise-free, or noise too small against
+    it) or 'statistical' (Monte Carlo statistics of the noise)."""
+    undetermined = case == "collinear" or (case == "nearly-collinear" and closeness**2 <= DEGENERACY_TOLERANCE)
+    if undetermined and not guarded:
+        return "undetermined"
+    scale = closeness if case.startswith("nearly") else 1.0
+    if noise == 0 or np.finfo(float).eps / (scale * noise) > ROUNDING_SHARE:
+        return "rounding"
+    return "statistical"
+
+
 def _cells(experiment: Experiment) -> list[tuple[str, float, float]]:
     study = experiment.degenerate_study
     cells = []
@@ -153,7 +174,8 @@ def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
             returned = np.isfinite(rotation)
             rows.append({
                 "case": case, "closeness": closeness, "noise": noise, "estimator": name,
-                "mode": "guarded" if guarded else "raw", "trials": len(model),
+                "mode": "guarded" if guarded else "raw", "regime": regime(case, closeness, noise, guarded),
+                "trials": len(model),
                 **{outcome: outcomes.count(outcome) for outcome in OUTCOMES},
                 "median_rotation_deg": float(np.median(rotation[returned])) if returned.any() else float("nan"),
                 "max_rotation_deg": float(rotation[returned].max()) if returned.any() else float("nan"),

@@ -1,8 +1,7 @@
-"""Figures, one small function per experiment name, each reading its result table."""
+"""Figures, one small function per experiment kind, each reading its result table."""
 
 from collections.abc import Callable
 from io import StringIO
-from pathlib import Path
 
 import matplotlib
 
@@ -11,7 +10,6 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from .published import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
-from .results import write_atomically
 
 plt.rcParams["svg.hashsalt"] = "rigidbench"  # stable element ids in the SVG
 
@@ -157,20 +155,19 @@ def icp_history(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-# Figures by experiment name; each takes the experiment's tables by role.
+# Figures by experiment kind (config.KINDS_WITH_FIGURES); each takes the experiment's tables by role.
 FIGURES: dict[str, Callable[[dict[str, pd.DataFrame]], plt.Figure]] = {
-    "fig4": lambda tables: fig4(tables["timing"]),
-    "noise": lambda tables: noise(tables["errors"]),
+    "timing": lambda tables: fig4(tables["timing"]),
+    "noise-sweep": lambda tables: noise(tables["errors"]),
     "degenerate": lambda tables: degenerate(tables["outcomes"]),
     "mixed": lambda tables: mixed(tables["errors"]),
-    "icp_bunny": lambda tables: icp_history(tables["history"]),
-    "icp_synthetic": lambda tables: icp_history(tables["history"]),
+    "registration": lambda tables: icp_history(tables["history"]),
 }
 
 
-def save_svg(figure: plt.Figure, path: Path) -> None:
-    """Write the figure as SVG without the creation date, atomically."""
+def svg_text(figure: plt.Figure) -> str:
+    """The figure as SVG text without the creation date, so that equal figures are equal files."""
     buffer = StringIO()
     figure.savefig(buffer, format="svg", metadata={"Date": None})
     plt.close(figure)
-    write_atomically(path, buffer.getvalue())
+    return buffer.getvalue()

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 import estimators
+from estimators.geometry import rotation_error
 
 from . import scenes, trials
 from .config import Experiment
@@ -51,10 +52,10 @@ def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
         directions = _directions(rng, m, study.trials)
         measured_directions = scenes.measure_directions(rng, T_true, directions, study.direction_sigma)
         cell = {"n_points": n, "n_directions": m}
-        errors = {}
+        errors, rotations = {}, {}
         for name in names:
             T, _ = trials.estimate_each(name, model_points=points, measured_points=measured)
-            errors[name, "points", 0.0] = trials.errors(T, T_true, 1.0)
+            errors[name, "points", 0.0], rotations[name, "points", 0.0] = trials.errors(T, T_true, 1.0), T[:, :3, :3]
             rows.append(_row(cell, name, "points", 0.0, *errors[name, "points", 0.0]))
         for weight in study.direction_weights:
             inputs = {"model_points": points, "measured_points": measured, "model_directions": directions,
@@ -62,20 +63,25 @@ def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
                       "direction_weights": np.full((study.trials, m), weight)}  # fmt: skip
             for name in with_directions:
                 T, _ = trials.estimate_each(name, **inputs)
-                errors[name, "both", weight] = trials.errors(T, T_true, 1.0)
+                errors[name, "both", weight], rotations[name, "both", weight] = (
+                    trials.errors(T, T_true, 1.0),
+                    T[:, :3, :3],
+                )
                 rows.append(_row(cell, name, "both", weight, *errors[name, "both", weight]))
             comparisons = [("directions against points only", JOINT, (JOINT, "points", 0.0)),
                            ("joint against separate", JOINT, (SEPARATE, "both", weight))]  # fmt: skip
             for comparison, name, other in comparisons:
                 if (name, "both", weight) not in errors or other not in errors:
                     continue
+                spread = np.degrees(rotation_error(rotations[name, "both", weight], rotations[other]))
+                same = spread <= trials.SAME_TO_ROUNDING_DEG
                 for metric, k in (("rotation_deg", 0), ("translation", 1)):
                     mine, theirs = errors[name, "both", weight][k], errors[other][k]
-                    difference = paired_difference(mine, theirs, study.confidence)
+                    difference = paired_difference(mine, theirs, study.confidence, same)
                     paired.append(cell | {
                         "direction_weight": weight, "comparison": comparison, "metric": metric,
                         "estimator": name, "other": f"{other[0]} ({other[1]})", "trials": difference.trials,
-                        "mean_difference": difference.mean, "ci_low": difference.low, "ci_high": difference.high,
+                        "median_difference": difference.median, "ci_low": difference.low, "ci_high": difference.high,
                         "differs": difference.differs, "median": trials.quantile(mine, 0.5),
                         "other_median": trials.quantile(theirs, 0.5),
                     })  # fmt: skip

@@ -54,14 +54,17 @@ def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
         for name, T in estimates.items():
             if name == reference:
                 continue
-            difference = paired_difference(rotation[name], rotation[reference], study.confidence)
             spread = np.degrees(rotation_error(T[:, :3, :3], estimates[reference][:, :3, :3]))
+            same = spread <= trials.SAME_TO_ROUNDING_DEG
+            difference = paired_difference(rotation[name], rotation[reference], study.confidence, same)
             margin = study.equivalence_margin * trials.quantile(rotation[reference], 0.5)
+            returned = np.isfinite(spread)
             paired.append(cell | {
                 "estimator": name, "reference": reference, "trials": difference.trials,
-                "mean_rotation_difference_deg": difference.mean, "ci_low_deg": difference.low,
+                "same_to_rounding": int(same.sum()),
+                "median_rotation_difference_deg": difference.median, "ci_low_deg": difference.low,
                 "ci_high_deg": difference.high, "differs": difference.differs,
-                "equivalent": difference.equivalent(margin),
+                "equivalent": bool(same[returned].all()) or difference.equivalent(margin),
                 "max_estimate_difference_deg": trials.quantile(spread, 1.0),
             })  # fmt: skip
     return {"errors": pd.DataFrame(rows), "paired": pd.DataFrame(paired)}

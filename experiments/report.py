@@ -14,7 +14,7 @@ import pandas as pd
 from . import published, report_study
 from .config import Experiment, build
 from .models import feeder
-from .results import write_atomically
+from .resultset import write_atomically
 
 PARAMETERS = [("x", "sd_x"), ("y", "sd_y"), ("z", "sd_z"), ("theta (deg)", "sd_theta_deg")]
 ROTATION_MATCH = 0.25

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from .config import MixedStudy
+from .trials import SAME_TO_ROUNDING_DEG
 
 
 def _table(frame: pd.DataFrame) -> str:
@@ -35,10 +36,9 @@ def noise_section(ctx) -> str:
 
     levels = sorted(paired.noise.unique())
     equivalent_from = next((level for level in levels if paired[paired.noise >= level].equivalent.all()), None)
-    at_zero = paired[paired.noise == 0]
     zero_errors = errors[errors.noise == 0].groupby("estimator").median_rotation_deg.median().sort_values()
-    positive = paired[paired.noise > 0]
-    spread = positive.max_estimate_difference_deg.max()
+    agreeing = paired[paired.same_to_rounding == paired.trials]
+    differing = paired[paired.differs]
     lines = [
         "## Noise sweep: when does the estimator matter?",
         "",
@@ -48,39 +48,40 @@ def noise_section(ctx) -> str:
         f"per-axis multipliers {', '.join(f'{v:g}' for v in study.anisotropy)} normalised to the same power), N = "
         f"{', '.join(f'{n:,}' for n in experiment.sizes)}, on {' and '.join(study.scenes)} scenes; up to "
         f"{study.trials} random motions per cell, every estimator on the same draws. Each estimator is compared "
-        f"with `{study.reference}` by the paired difference of rotation errors and its {study.confidence:.0%} "
-        f"interval; two estimators count as equivalent in a cell when the whole interval lies within "
-        f"{study.equivalence_margin:g} of the reference's median error.",
+        f"with `{study.reference}` by the median paired difference of rotation errors and its distribution-free "
+        f"{study.confidence:.0%} interval, counting draws where the two estimates are within "
+        f"{SAME_TO_ROUNDING_DEG:g} deg of each other (the same answer to double precision) as ties; two "
+        f"estimators are equivalent in a cell when they agree to rounding on every draw or the whole interval lies "
+        f"within {study.equivalence_margin:g} of the reference's median error.",
         "",
         f"Median rotation error (degrees), {study.scenes[0]}, isotropic noise, N = {n_show}:",
         "",
         _table(shown),
         "",
-        f"- **Noise-free data separate them.** At zero noise {int(at_zero.differs.sum())} of {len(at_zero)} paired "
-        f"comparisons differ; the median rounding error ranges from {zero_errors.iloc[0]:.2g} deg "
-        f"(`{zero_errors.index[0]}`) to {zero_errors.iloc[-1]:.2g} deg (`{zero_errors.index[-1]}`).",
+        f"- **The estimates are the same answer to rounding** in {len(agreeing)} of {len(paired)} comparisons "
+        f"(every draw within {SAME_TO_ROUNDING_DEG:g} deg of `{study.reference}`'s estimate); the largest angle "
+        f"between two estimates of one draw is {paired.max_estimate_difference_deg.max():.1g} deg.",
+        f"- **Noise-free, what is left is each method's rounding:** median errors from "
+        f"{zero_errors.iloc[0]:.1g} deg (`{zero_errors.index[0]}`) to {zero_errors.iloc[-1]:.1g} deg "
+        f"(`{zero_errors.index[-1]}`), all far below any noise level of the sweep.",
         (
             f"- **From noise {equivalent_from:g} of the object's size up, they are indistinguishable:** every "
-            f"estimator is equivalent to `{study.reference}` in every cell (scene, noise kind, N). Below that, "
-            "rounding differences are still a measurable fraction of the error."
-            if equivalent_from is not None and equivalent_from > 0
+            f"estimator is equivalent to `{study.reference}` in every cell (scene, noise kind, N)."
+            if equivalent_from is not None
             else "- No noise level makes every comparison equivalent under the stated margin."
         ),
-        f"- With noise, the largest difference between two estimators' rotations on the same draw is "
-        f"{spread:.2g} deg, and {int(positive.differs.sum())} of {len(positive)} comparisons have an interval "
-        f"excluding zero, about what a {1 - study.confidence:.0%} false-positive rate gives "
-        f"({(1 - study.confidence) * len(positive):.0f}); " + _exceptions(positive),
+        f"- {len(differing)} of {len(paired)} comparisons have an interval that excludes zero"
+        + (": " + _exceptions(differing) if len(differing) else "."),
         "",
     ]
     return "\n".join(lines)
 
 
-def _exceptions(positive: pd.DataFrame) -> str:
-    outside = positive[positive.differs & ~positive.equivalent]
-    if outside.empty:
-        return "all of them are within the equivalence margin."
-    levels = ", ".join(f"{v:g}" for v in sorted(outside.noise.unique()))
-    return f"{len(outside)} of them exceed the equivalence margin, all at noise {levels}."
+def _exceptions(differing: pd.DataFrame) -> str:
+    cells = ", ".join(
+        sorted({f"`{r.estimator}` at noise {r.noise:g}, N = {r.n_points}" for r in differing.itertuples()})
+    )
+    return cells + "."
 
 
 def _outcome_cell(row: pd.Series) -> str:

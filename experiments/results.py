@@ -1,11 +1,13 @@
-"""Result files: atomic writes, provenance, and the diff that CI runs against the committed results."""
+"""Result files: provenance, and the diff that CI runs against the committed results."""
 
+import hashlib
 import json
 import math
 import os
 import platform
+import re
 import subprocess
-import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -16,55 +18,62 @@ import pandas as pd
 from .config import Experiment, Output
 
 PACKAGES = ("rigidbench", "numpy", "scipy", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
+ROOT = Path(__file__).resolve().parents[1]
+LOCK_FILE = ROOT / "requirements.lock"
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write to a temporary file beside `path`, then rename: a reader never sees a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def _installed(package: str) -> str:
     try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes the file private; results are for everyone
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return "not installed"
 
 
-def write_table(table: pd.DataFrame, path: Path) -> None:
-    write_atomically(path, table.to_csv(index=False, lineterminator="\n"))
+def locked_versions(lock: Path = LOCK_FILE) -> dict[str, str]:
+    """name -> version pinned in a pip requirements lock file (`name==version \\` lines)."""
+    pins = re.findall(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;\\]+)", lock.read_text(), flags=re.MULTILINE)
+    return {_normalise(name): version for name, version in pins}
 
 
-def provenance(experiment: Experiment) -> dict[str, Any]:
-    """What produced a result: the effective config and its hash, the code's commit, packages and machine.
+def _normalise(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def environment() -> dict[str, Any]:
+    """The lock file's hash, and every locked package whose installed version differs from its pin."""
+    if not LOCK_FILE.is_file():
+        return {"lock_sha256": "no lock file", "differs_from_lock": {}}
+    differs = {}
+    for name, version in locked_versions().items():
+        installed = _installed(name)
+        if installed != version:
+            differs[name] = {"locked": version, "installed": installed}
+    return {"lock_sha256": hashlib.sha256(LOCK_FILE.read_bytes()).hexdigest(), "differs_from_lock": differs}
+
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, Any]:
+    """What produced a result set: the effective config and its hash, the sha256 of each file of the set, the
+    code's commit, the packages (and how they differ from the lock file) and the machine.
 
     Nothing here changes from one run to the next on the same checkout and machine.
     """
-    root = Path(__file__).resolve().parents[1]
-
-    def git(*args: str) -> str:
-        try:
-            return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return "unknown"
-
-    versions = {}
-    for package in PACKAGES:
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = "not installed"
     return {
         "experiment": experiment.name,
         "config_sha256": experiment.digest,
-        "git_commit": git("rev-parse", "HEAD"),
+        "files": {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())},
+        "git_commit": _git("rev-parse", "HEAD"),
         # Uncommitted changes to the code; regenerated results and the report do not count.
-        "git_dirty": git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!results", ":!paper")
+        "git_dirty": _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!results", ":!paper")
         not in ("", "unknown"),
-        "packages": versions,
+        "packages": {package: _installed(package) for package in PACKAGES},
+        "environment": environment(),
         "machine": {
             "python": platform.python_version(),
             "platform": platform.platform(),
@@ -75,21 +84,69 @@ def provenance(experiment: Experiment) -> dict[str, Any]:
     }
 
 
-def provenance_path(results_dir: Path, experiment: Experiment) -> Path:
-    return results_dir / f"{experiment.name}.provenance.json"
+def provenance_name(experiment: Experiment) -> str:
+    return f"{experiment.name}.provenance.json"
 
 
-def write_provenance(results_dir: Path, experiment: Experiment) -> Path:
-    path = provenance_path(results_dir, experiment)
-    write_atomically(path, json.dumps(provenance(experiment), indent=2, sort_keys=True) + "\n")
-    return path
+def result_set(experiment: Experiment, files: Mapping[str, str]) -> dict[str, str]:
+    """An experiment's files (name -> text) with its provenance added: the unit `resultset.publish` writes."""
+    record = json.dumps(provenance(experiment, files), indent=2, sort_keys=True) + "\n"
+    return {**files, provenance_name(experiment): record}
+
+
+def csv_text(table: pd.DataFrame) -> str:
+    return table.to_csv(index=False, lineterminator="\n")
 
 
 # --- diff -------------------------------------------------------------------------------------------------
 
 
-class MissingResultError(FileNotFoundError):
+class UncomparableError(ValueError):
+    """The results cannot be compared: a folder or file is missing or unreadable, or a set does not match its
+    provenance. `rigidbench diff` exits 2 on it, naming the path."""
+
+
+class MissingResultError(UncomparableError):
     """A result file expected by a config is absent from one side of a diff."""
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    if not path.is_file():
+        raise MissingResultError(f"{path} is missing: regenerate it with `rigidbench run` or `rigidbench reproduce`")
+    try:
+        return pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        raise UncomparableError(f"{path} cannot be read as a result table: {error}") from None
+
+
+def check_provenance(folder: Path, experiment: Experiment) -> None:
+    """The set in `folder` was made from this config, and each of its files is the one its provenance records:
+    a table edited by hand, or a set mixed from two runs, is refused rather than compared."""
+    path = folder / provenance_name(experiment)
+    if not path.is_file():
+        raise MissingResultError(f"{path} is missing: regenerate the {experiment.name} results with `rigidbench run`")
+    try:
+        record = json.loads(path.read_text())
+        config_sha256, hashes = record["config_sha256"], record["files"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
+        raise UncomparableError(
+            f"{path} is not a readable provenance record ({type(error).__name__}: {error})"
+        ) from None
+    if config_sha256 != experiment.digest:
+        raise UncomparableError(
+            f"{path}: the results in {folder} were made from another {experiment.name} config than the one "
+            f"compared against (config sha256 {config_sha256[:12]}... against {experiment.digest[:12]}...); "
+            f"regenerate them with `rigidbench run`"
+        )
+    for name in [o.file for o in experiment.outputs.values()] + ([experiment.figure] if experiment.figure else []):
+        file = folder / name
+        if not file.is_file():
+            raise MissingResultError(f"{file} is missing: regenerate it with `rigidbench run`")
+        if hashlib.sha256(file.read_bytes()).hexdigest() != hashes.get(name):
+            raise UncomparableError(
+                f"{file} is not the file its provenance {path.name} records: it was changed after it was written, "
+                f"or the set mixes two runs; regenerate the {experiment.name} results with `rigidbench run`"
+            )
 
 
 @dataclass(frozen=True)
@@ -115,20 +172,9 @@ def _same(expected: Any, actual: Any) -> bool:
     return both_nan or expected == actual
 
 
-def _within(expected: float, actual: float, absolute: float, relative: float) -> bool:
-    if math.isnan(expected) or math.isnan(actual):
-        return math.isnan(expected) and math.isnan(actual)
-    return abs(actual - expected) <= absolute + relative * abs(expected)
-
-
 def diff_table(expected_path: Path, actual_path: Path, output: Output) -> list[Drift]:
     """Identifier columns exactly, numeric columns within the output's tolerances, every drifting cell."""
-    for path in (expected_path, actual_path):
-        if not path.is_file():
-            raise MissingResultError(
-                f"{path} is missing: regenerate it with `rigidbench run` or `rigidbench reproduce`"
-            )
-    expected, actual = pd.read_csv(expected_path), pd.read_csv(actual_path)
+    expected, actual = _read_csv(expected_path), _read_csv(actual_path)
     file = output.file
     drifts = []
     if list(expected.columns) != list(actual.columns):
@@ -139,7 +185,7 @@ def diff_table(expected_path: Path, actual_path: Path, output: Output) -> list[D
         return [Drift(file, "header", ", ".join(missing_keys), "identifier columns", "absent", "exact")]
     for side, table in (("expected", expected), ("actual", actual)):
         if table.duplicated(keys).any():
-            raise ValueError(f"{file} ({side}): identifier columns {keys} do not identify rows uniquely")
+            raise UncomparableError(f"{file} ({side}): identifier columns {keys} do not identify rows uniquely")
     expected_rows = {tuple(r[k] for k in keys): (i, r) for i, r in expected.iterrows()}
     actual_rows = {tuple(r[k] for k in keys): r for _, r in actual.iterrows()}
 
@@ -158,21 +204,29 @@ def diff_table(expected_path: Path, actual_path: Path, output: Output) -> list[D
             if column in keys:
                 continue
             e, a = row[column], other[column]
-            tolerance = output.tolerance_of(column)
+            tolerance = output.tolerance_of(column, row[output.regime_column] if output.regime_column else None)
             numeric = pd.api.types.is_number(e) and pd.api.types.is_number(a)
-            if numeric and _within(float(e), float(a), tolerance.absolute, tolerance.relative):
+            if numeric and tolerance.accepts(float(e), float(a)):
                 continue
             if not numeric and _same(e, a):
                 continue
-            text = f"abs {tolerance.absolute:g} + rel {tolerance.relative:g}" if numeric else "exact"
+            text = tolerance.describe() if numeric else "exact"
             drifts.append(Drift(file, label(key, line), column, e, a, text, loose=numeric and tolerance.loose))
     return drifts
 
 
 def diff_results(expected_dir: Path, actual_dir: Path, experiments: list[Experiment]) -> list[Drift]:
-    """Every drifting cell of every output table the experiments declare."""
+    """Every drifting cell of every output table the experiments declare, after checking that both sides hold
+    whole result sets made from these configs (`check_provenance`)."""
+    if not experiments:
+        raise UncomparableError("no experiment configs to compare against")
+    for folder in (expected_dir, actual_dir):
+        if not folder.is_dir():
+            raise UncomparableError(f"{folder} is not a results folder (it does not exist or is not a folder)")
     drifts = []
     for experiment in experiments:
+        for folder in (expected_dir, actual_dir):
+            check_provenance(folder, experiment)
         for output in experiment.outputs.values():
             drifts += diff_table(expected_dir / output.file, actual_dir / output.file, output)
     return drifts

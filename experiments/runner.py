@@ -10,7 +10,8 @@ import estimators
 from . import degenerate, figures, mixed, montecarlo, noise, registration, report, timing
 from .config import CONFIG_DIR, ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
-from .results import write_provenance, write_table
+from .results import csv_text, result_set
+from .resultset import check_writable_folder, publish
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = ROOT / "results"
@@ -39,27 +40,21 @@ def estimator_names(experiment: Experiment) -> list[str]:
 
 
 def run(experiment: Experiment, out_dir: Path = RESULTS_DIR, data_dir: Path | None = None) -> list[Path]:
-    """Run one experiment; write its tables, its figure and its provenance into `out_dir`.
+    """Run one experiment; publish its tables, its figure and its provenance into `out_dir` as one set.
 
     Registration experiments read scans from `data_dir` (see `datasets.data_dir`) and raise MissingDataError,
     naming what is missing and where to get it, when they are not there.
     """
+    check_writable_folder(out_dir)
     names = estimator_names(experiment)
     if experiment.kind == "registration":
         tables = registration.run(experiment, names, data_dir)
     else:
         tables = KINDS[experiment.kind](experiment, names)
-    written = []
-    for role, table in tables.items():
-        path = out_dir / experiment.outputs[role].file
-        write_table(table, path)
-        written.append(path)
+    files = {experiment.outputs[role].file: csv_text(table) for role, table in tables.items()}
     if experiment.figure:
-        path = out_dir / experiment.figure
-        figures.save_svg(figures.FIGURES[experiment.name](tables), path)
-        written.append(path)
-    written.append(write_provenance(out_dir, experiment))
-    return written
+        files[experiment.figure] = figures.svg_text(figures.FIGURES[experiment.kind](tables))
+    return publish(out_dir, result_set(experiment, files))
 
 
 def reproduce(
@@ -74,8 +69,11 @@ def reproduce(
     """
     if paper_dir is None:
         paper_dir = PAPER_DIR if out_dir.resolve() == RESULTS_DIR else out_dir / "paper"
+    experiments = all_configs(config_dir)
+    check_writable_folder(out_dir)
+    check_writable_folder(paper_dir)
     written, skipped = [], []
-    for experiment in all_configs(config_dir):
+    for experiment in experiments:
         try:
             written += run(experiment, out_dir, data_dir)
         except MissingDataError as error:

@@ -1,4 +1,10 @@
-"""Paired comparisons: two estimators on the same draws, summarised by the mean difference and its interval."""
+"""Paired comparisons: two estimators on the same draws, summarised by the median difference and its interval.
+
+Errors of estimators are heavy-tailed (a few near-degenerate draws carry most of the variance), so a mean with
+a t interval moves with those few draws: with the rounding of another CPU, for example. The median of the paired
+differences, with its distribution-free interval from order statistics (the sign test's), moves only as far
+as the draws near the middle do.
+"""
 
 from dataclasses import dataclass
 
@@ -8,16 +14,16 @@ from scipy import stats
 
 @dataclass(frozen=True)
 class PairedDifference:
-    """Mean of (a - b) over paired trials with a t confidence interval."""
+    """Median of (a - b) over paired trials with a distribution-free confidence interval."""
 
-    mean: float
+    median: float
     low: float
     high: float
     trials: int
 
     @property
     def differs(self) -> bool:
-        """True when the interval excludes zero: the two differ on these draws."""
+        """True when the interval excludes zero: one is better than the other on most of these draws."""
         return bool(self.low > 0 or self.high < 0)
 
     def equivalent(self, margin: float) -> bool:
@@ -25,14 +31,36 @@ class PairedDifference:
         return bool(max(abs(self.low), abs(self.high)) <= margin)
 
 
-def paired_difference(a: np.ndarray, b: np.ndarray, confidence: float = 0.95) -> PairedDifference:
-    """The paired difference of two error samples of equal length (NaN pairs, failed runs, are left out)."""
+def median_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
+    """(median, low, high): the interval [x_(k), x_(n+1-k)] of the sorted values covers the median with at
+    least `confidence` for any continuous distribution, k the largest with P(Binomial(n, 1/2) < k) <= alpha/2.
+    NaN bounds when there are too few values for that confidence (n < 6 at 95%)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = len(x)
+    if n == 0:
+        return float("nan"), float("nan"), float("nan")
+    alpha = 1 - confidence
+    k = int(stats.binom.ppf(alpha / 2, n, 0.5))  # smallest k with P(B <= k) >= alpha / 2
+    if stats.binom.cdf(k, n, 0.5) > alpha / 2:
+        k -= 1  # now P(B <= k) <= alpha / 2, so the interval uses the (k + 1)-th smallest
+    median = float(np.median(x))
+    if k < 0:
+        return median, float("nan"), float("nan")
+    return median, float(x[k]), float(x[n - 1 - k])
+
+
+def paired_difference(
+    a: np.ndarray, b: np.ndarray, confidence: float = 0.95, same: np.ndarray | None = None
+) -> PairedDifference:
+    """The paired difference of two error samples of equal length (NaN pairs, failed runs, are left out).
+
+    `same` marks the trials where the two estimates agree to rounding: their errors differ only by rounding
+    too, so those differences count as exactly zero, and which of two equal answers rounds lower decides nothing.
+    """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    keep = np.isfinite(a) & np.isfinite(b)
-    difference = a[keep] - b[keep]
-    n = len(difference)
-    if n < 2:
-        return PairedDifference(float("nan"), float("nan"), float("nan"), n)
-    mean = float(difference.mean())
-    half_width = float(stats.t.ppf((1 + confidence) / 2, n - 1) * difference.std(ddof=1) / np.sqrt(n))
-    return PairedDifference(mean, mean - half_width, mean + half_width, n)
+    difference = a - b
+    if same is not None:
+        difference = np.where(same, 0.0, difference)
+    difference = difference[np.isfinite(a) & np.isfinite(b)]
+    median, low, high = median_interval(difference, confidence)
+    return PairedDifference(median, low, high, len(difference))

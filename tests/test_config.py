@@ -42,7 +42,7 @@ identifiers = ["estimator"]
     [
         (lambda t: "surprise = 1\n" + t, "surprise", "is not a known key; known keys here: aggregation"),
         (lambda t: t.replace("sigma = 0.5", "sigma = 0.5\nsigmaa = 1"), "noise.sigmaa", "known keys here: kind, sigma"),
-        (lambda t: t.replace("sigma = 0.5", 'sigma = "half"'), "noise.sigma", "a number"),
+        (lambda t: t.replace("sigma = 0.5", 'sigma = "half"'), "noise.sigma", "a finite number"),
         (lambda t: t.replace("sigma = 0.5", "sigma = -0.5"), "noise.sigma", "a noise level >= 0"),
         (lambda t: t.replace("point_sets = 25", "point_sets = 2.5"), "trials.point_sets", "an integer"),
         (lambda t: t.replace("noise_draws = 20", "noise_draws = 1"), "trials.noise_draws", "at least 2"),
@@ -64,6 +64,67 @@ identifiers = ["estimator"]
             "non-negative",
         ),
         (lambda t: t.replace("pooled = true", "pooled = 1"), "aggregation.pooled", "true or false"),
+        # Non-finite numbers: TOML has nan and inf, and no setting means either.
+        (lambda t: t.replace("sigma = 0.5", "sigma = nan"), "noise.sigma", "a finite number"),
+        (
+            lambda t: t.replace("translation = [7.0, 8.0, 13.0]", "translation = [7, inf, 13]"),
+            "motion.translation[1]",
+            "a finite number",
+        ),
+        (
+            lambda t: t.replace("{ absolute = 1e-12, relative = 1e-9 }", "{ absolute = nan, relative = 1e-9 }"),
+            "outputs.sd.default_tolerance.absolute",
+            "a finite number",
+        ),
+        (
+            lambda t: t.replace("{ at_most = 1e-8 }", "{ at_most = inf }", 1),
+            "outputs.agreement.tolerance.max_translation_difference.at_most",
+            "a finite number",
+        ),
+        # Estimator lists.
+        (lambda t: t.replace('estimators = "all"', "estimators = []"), "estimators", "at least one estimator"),
+        (
+            lambda t: t.replace('estimators = "all"', 'estimators = ["dq", "arun-svd", "dq"]'),
+            "estimators",
+            "listed more than once: dq",
+        ),
+        # Files stay inside --out, one table per file.
+        (lambda t: t.replace('file = "table3.csv"', 'file = "../../x.csv"'), "outputs.sd.file", "no folder"),
+        (lambda t: t.replace('file = "table3.csv"', 'file = "/tmp/x.csv"'), "outputs.sd.file", "no folder"),
+        (lambda t: t.replace('file = "table3.csv"', 'file = ".csv"'), "outputs.sd.file", "plain file name"),
+        (
+            lambda t: t.replace('file = "table3_agreement.csv"', 'file = "table3.csv"'),
+            "outputs",
+            "table3.csv is named twice",
+        ),
+        (
+            lambda t: t.replace("sizes = [5, 10, 20, 30]", 'sizes = [5, 10, 20, 30]\nfigure = "table3.svg"'),
+            "figure",
+            "a monte-carlo experiment draws none",
+        ),
+        # Columns that the table does not have.
+        (
+            lambda t: t.replace('identifiers = ["estimator", "n_points"]', 'identifiers = ["estimator", "n"]', 1),
+            "outputs.sd",
+            "no such column: n",
+        ),
+        (
+            lambda t: t.replace("tolerance.max_rotation_difference_deg", "tolerance.max_rotation_deg"),
+            "outputs.agreement",
+            "no such column: max_rotation_deg",
+        ),
+        (
+            lambda t: t.replace(
+                'identifiers = ["estimator", "n_points"]', 'identifiers = ["estimator", "estimator"]', 1
+            ),
+            "outputs.sd.identifiers",
+            "listed more than once: estimator",
+        ),
+        (
+            lambda t: t.replace("{ at_most = 1e-8 }", "{ at_most = 1e-8, relative = 1e-3 }", 1),
+            "outputs.agreement.tolerance.max_translation_difference.at_most",
+            "a bound alone",
+        ),
     ],
 )
 def test_rejections_name_file_key_and_expectation(tmp_path, edit, key, expected):
@@ -93,3 +154,38 @@ def test_digest_changes_with_the_config(tmp_path):
     a = load(_write(tmp_path, TABLE3))
     b = load(_write(tmp_path, TABLE3.replace("seed = 1991", "seed = 1992")))
     assert a.digest != b.digest and len(a.digest) == 64
+
+
+def test_a_figure_outside_the_results_folder_is_refused(tmp_path):
+    fig4 = (CONFIG_DIR / "fig4.toml").read_text()
+    path = _write(tmp_path, fig4.replace('figure = "fig4.svg"', 'figure = "../../x.svg"'), "fig4")
+    with pytest.raises(ConfigError, match=r"\[figure\] expected a plain .svg file name"):
+        load(path)
+
+
+def test_regime_tolerances_need_the_regime_column(tmp_path):
+    text = (CONFIG_DIR / "degenerate.toml").read_text().replace('regime_column = "regime"\n', "")
+    with pytest.raises(ConfigError, match=r"\[outputs.outcomes.regime_column\]"):
+        load(_write(tmp_path, text, "degenerate"))
+
+
+def test_overrides_are_validated_like_the_file(tmp_path):
+    path = _write(tmp_path, TABLE3)
+    assert load(path, overrides={"trials": {"point_sets": 3}}).trials == load(path).trials.__class__(3, 20)
+    with pytest.raises(ConfigError, match=r"\[trials.point_sets\] expected at least 1 point set"):
+        load(path, overrides={"trials": {"point_sets": 0}})
+
+
+def test_every_shipped_config_names_only_columns_its_tables_have():
+    from experiments.config import TABLES
+
+    for experiment in all_configs():
+        for role, output in experiment.outputs.items():
+            assert output.columns_named() <= set(TABLES[experiment.kind][role]), (experiment.name, role)
+
+
+def test_a_missing_or_empty_config_folder_is_an_error(tmp_path):
+    with pytest.raises(ConfigError, match="a folder holding experiment configs"):
+        all_configs(tmp_path / "typo")
+    with pytest.raises(ConfigError, match="a folder holding experiment configs"):
+        all_configs(tmp_path)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from rounding import EPS
 from scipy.spatial.transform import RigidTransform, Rotation
 
 from estimators import InvalidInputError, dualquat
@@ -26,7 +27,9 @@ def _transforms_with_half_turns(rng, n):
 
 def test_K_is_the_cross_product(rng):
     a, b = rng.standard_normal((2, 50, 3))
-    np.testing.assert_allclose((dualquat.K(a) @ b[..., None])[..., 0], np.cross(a, b), atol=1e-14)
+    # Each component is a difference of two products, rounded differently by the two routes: at most 4 eps |a||b|.
+    bound = 4 * EPS * np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
+    assert (np.abs((dualquat.K(a) @ b[..., None])[..., 0] - np.cross(a, b)).max(axis=-1) <= bound).all()
 
 
 def test_Q_and_W_are_left_and_right_products(rng):
@@ -36,11 +39,15 @@ def test_Q_and_W_are_left_and_right_products(rng):
     qa_b = (dualquat.Q(a) @ b[..., None])[..., 0]
     wb_a = (dualquat.W(b) @ a[..., None])[..., 0]
     sign = np.sign(np.sum(qa_b * ab, axis=1, keepdims=True))
+    # Unit quaternions: each component is a sum of four products of terms at most 1, so each route rounds by at
+    # most 4 eps and scipy's by about as much; 1e-14 is 45 eps.
     np.testing.assert_allclose(qa_b, sign * ab, atol=1e-14)
     np.testing.assert_allclose(wb_a, qa_b, atol=1e-14)
 
 
 def test_table_2_identities(rng):
+    # Entries are sums of four products of terms up to |a||b| (at most about 30 here): rounding of at most
+    # 8 eps |a||b| = 5e-14 per product of matrices, so 1e-12 leaves a factor of 20 for the second product.
     a, b = rng.standard_normal((2, 30, 4))
     Qa, Wa, Qb, Wb = dualquat.Q(a), dualquat.W(a), dualquat.Q(b), dualquat.W(b)
     aa = np.sum(a * a, axis=1)[:, None, None] * np.eye(4)
@@ -59,6 +66,7 @@ def test_table_2_identities(rng):
 
 def test_rotation_matrix_is_eq_18(rng):
     r = _random_quaternions(rng, 25)
+    # Unit quaternions: every entry of R is a sum of at most four products of terms <= 1, so 8 eps per route.
     np.testing.assert_allclose(
         dualquat.rotation_matrix(r), (np.swapaxes(dualquat.W(r), -1, -2) @ dualquat.Q(r))[:, :3, :3], atol=1e-14
     )

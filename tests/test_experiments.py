@@ -1,5 +1,7 @@
 """The experiment pipeline end to end on small configs: Table 3, Fig. 4, determinism, diff and the report."""
 
+import hashlib
+import json
 import shutil
 from pathlib import Path
 
@@ -177,6 +179,17 @@ def _copy(reproduced: Path, tmp_path: Path) -> Path:
     return copy
 
 
+def _regenerated(folder: Path, file: str, table: pd.DataFrame) -> None:
+    """Write `table` as a regeneration elsewhere would: the file and its hash in its set's provenance."""
+    text = results.csv_text(table)
+    (folder / file).write_text(text)
+    for record_path in folder.glob("*.provenance.json"):
+        record = json.loads(record_path.read_text())
+        if file in record["files"]:
+            record["files"][file] = hashlib.sha256(text.encode()).hexdigest()
+            record_path.write_text(json.dumps(record))
+
+
 def _diff(expected: Path, actual: Path, configs: Path, capsys) -> tuple[int, str]:
     code = main(["diff", str(expected), str(actual), "--configs", str(configs)])
     captured = capsys.readouterr()
@@ -193,7 +206,7 @@ def test_diff_names_the_drifting_cell(reproduced, small_configs, tmp_path, capsy
     table = pd.read_csv(copy / "table3.csv")
     row = table.index[(table.estimator == "dq") & (table.n_points == 30)][0]
     table.loc[row, "sd_y"] *= 1 + 1e-6
-    table.to_csv(copy / "table3.csv", index=False)
+    _regenerated(copy, "table3.csv", table)
     code, out = _diff(reproduced, copy, small_configs, capsys)
     assert code == 1
     assert f"DRIFT table3.csv row (estimator=dq, n_points=30) (line {row + 2}) column sd_y" in out
@@ -204,7 +217,7 @@ def test_diff_within_tolerance_passes(reproduced, small_configs, tmp_path, capsy
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     table["sd_x"] *= 1 + 1e-12
-    table.to_csv(copy / "table3.csv", index=False)
+    _regenerated(copy, "table3.csv", table)
     assert _diff(reproduced, copy, small_configs, capsys)[0] == 0
 
 
@@ -212,7 +225,7 @@ def test_diff_timing_drift_is_loose(reproduced, small_configs, tmp_path, capsys)
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "fig4.csv")
     table["median_s"] *= 5
-    table.to_csv(copy / "fig4.csv", index=False)
+    _regenerated(copy, "fig4.csv", table)
     code, out = _diff(reproduced, copy, small_configs, capsys)
     assert code == 0 and "loose (not a failure) fig4.csv" in out
 
@@ -220,7 +233,7 @@ def test_diff_timing_drift_is_loose(reproduced, small_configs, tmp_path, capsys)
 def test_diff_missing_rows_and_files(reproduced, small_configs, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
-    table[table.estimator != "dq"].to_csv(copy / "table3.csv", index=False)
+    _regenerated(copy, "table3.csv", table[table.estimator != "dq"])
     code, out = _diff(reproduced, copy, small_configs, capsys)
     assert code == 1 and "row (estimator=dq, n_points=5)" in out and "expected present, actual absent" in out
     (copy / "fig4.csv").unlink()
@@ -230,18 +243,62 @@ def test_diff_missing_rows_and_files(reproduced, small_configs, tmp_path, capsys
     assert code == 2 and "fig4.csv is missing" in out
 
 
-def test_atomic_write_keeps_the_old_file_when_interrupted(tmp_path, monkeypatch):
-    path = tmp_path / "table.csv"
-    results.write_atomically(path, "good\n")
+def test_diff_refuses_a_table_edited_after_it_was_written(reproduced, small_configs, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    table = pd.read_csv(copy / "table3.csv")
+    table.to_csv(copy / "table3.csv", index=False, float_format="%.6g")
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 2 and "table3.csv is not the file its provenance table3.provenance.json records" in out
 
-    def interrupted(*_):
-        raise KeyboardInterrupt
 
-    monkeypatch.setattr(results.os, "replace", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        results.write_atomically(path, "half")
-    assert path.read_text() == "good\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+def test_diff_refuses_a_set_mixed_from_two_runs(reproduced, small_configs, tmp_path, capsys):
+    other = tmp_path / "other"
+    experiment = load(small_configs / "table3.toml", overrides={"seed": 7})
+    runner.run(experiment, other)
+    copy = _copy(reproduced, tmp_path)
+    shutil.copy(other / "table3_agreement.csv", copy / "table3_agreement.csv")
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 2 and "table3_agreement.csv is not the file its provenance" in out
+
+
+def test_diff_refuses_results_of_another_config(reproduced, small_configs, tmp_path, capsys):
+    configs = tmp_path / "configs"
+    shutil.copytree(small_configs, configs)
+    text = (configs / "table3.toml").read_text().replace("seed = 1991", "seed = 1992")
+    (configs / "table3.toml").write_text(text)
+    code, out = _diff(reproduced, _copy(reproduced, tmp_path), configs, capsys)
+    assert code == 2 and "were made from another table3 config" in out
+
+
+@pytest.mark.parametrize("side", ["expected", "actual"])
+def test_diff_of_a_missing_folder_is_an_error(reproduced, small_configs, tmp_path, capsys, side):
+    missing = tmp_path / "no-such-folder"
+    folders = (missing, reproduced) if side == "expected" else (reproduced, missing)
+    code, out = _diff(*folders, small_configs, capsys)
+    assert code == 2 and f"{missing} is not a results folder" in out and "agree" not in out
+
+
+def test_diff_without_configs_is_an_error(reproduced, tmp_path, capsys):
+    code, out = _diff(reproduced, reproduced, tmp_path / "typo", capsys)
+    assert code == 2 and "typo" in out and "a folder holding experiment configs" in out
+    (tmp_path / "empty").mkdir()
+    code, out = _diff(reproduced, reproduced, tmp_path / "empty", capsys)
+    assert code == 2 and "agree" not in out
+
+
+@pytest.mark.parametrize("damage", ["binary", "empty", "folder"])
+def test_diff_of_an_unreadable_table_names_it(reproduced, small_configs, tmp_path, capsys, damage):
+    copy = _copy(reproduced, tmp_path)
+    path = copy / "table3.csv"
+    path.unlink()
+    if damage == "binary":
+        path.write_bytes(b"\xff\xfe\x00garbage")
+    elif damage == "empty":
+        path.write_text("")
+    else:
+        path.mkdir()
+    code, out = _diff(reproduced, copy, small_configs, capsys)
+    assert code == 2 and str(path) in out
 
 
 def test_committed_results_cover_every_config():
@@ -266,9 +323,11 @@ def test_noise_sweep_covers_every_estimator_and_cell(reproduced):
 def test_noise_paired_comparisons(reproduced):
     paired = pd.read_csv(reproduced / "noise_paired.csv")
     assert set(paired.estimator) == set(estimators.names()) - {"arun-svd"} and (paired.reference == "arun-svd").all()
-    assert (paired.ci_low_deg <= paired.mean_rotation_difference_deg).all()
-    assert (paired.mean_rotation_difference_deg <= paired.ci_high_deg).all()
+    assert (paired.ci_low_deg <= paired.median_rotation_difference_deg).all()
+    assert (paired.median_rotation_difference_deg <= paired.ci_high_deg).all()
     assert paired[paired.noise == 1e-2].equivalent.all()
+    # Exact solvers of one problem agree to rounding, so no comparison differs and none is a coin toss.
+    assert (paired.same_to_rounding == paired.trials).all() and not paired.differs.any()
 
 
 def test_degenerate_guarded_never_returns_a_wrong_answer(reproduced):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from rounding import rotation_bound, rotation_condition
 
 import estimators
 from estimators import InvalidInputError, dualquat, linalg
@@ -55,7 +56,7 @@ def test_polish_converges_quadratically(rng):
     error = lambda q: rotation_error(dualquat.rotation_matrix(q), R).max()  # noqa: E731
     assert error(start) > 5e-5
     assert error(once) < 1e-7  # about the square of 1e-4
-    assert error(twice) < 3e-15
+    assert error(twice) <= rotation_bound(20, rotation_condition(model, measured)).max()  # rounding only
 
 
 @pytest.mark.parametrize("name", QUATERNION_METHODS)
@@ -73,23 +74,24 @@ def test_newton_path_agrees_with_the_small_batch_path(rng, name):
 @pytest.mark.parametrize("batch", [(), (2000,)], ids=["single", "batched"])
 @pytest.mark.parametrize("name", BUILT_INS)
 def test_accuracy_at_the_limit(rng, name, batch):
-    # Noise-free, well-conditioned data with coordinates of order 1: errors of a few 1e-15.
+    # Noise-free, well-conditioned data with coordinates of order 1: every problem within the rounding bound of an
+    # exact estimator (tests/rounding.py), which holds on any CPU, SIMD dispatch and BLAS kernel.
     count = 2000 if batch else 200
-    errors, translation = [], []
+    model = rng.uniform(-1, 1, (count, 30, 3))
+    R, t = random_rotations(rng, (count,)), rng.uniform(-1, 1, (count, 3))
+    measured = apply(homogeneous(R, t), model)
+    estimator = estimators.get(name)
     if batch:
-        cases = [(rng.uniform(-1, 1, (*batch, 30, 3)), random_rotations(rng, batch), rng.uniform(-1, 1, (*batch, 3)))]
+        T = estimator.estimate(model, measured)
     else:
-        cases = [(rng.uniform(-1, 1, (30, 3)), random_rotations(rng), rng.uniform(-1, 1, 3)) for _ in range(count)]
-    for model, R, t in cases:
-        T = estimators.get(name).estimate(model, apply(homogeneous(R, t), model))
-        errors.append(np.atleast_1d(rotation_error(T[..., :3, :3], R)))
-        translation.append(np.atleast_1d(np.linalg.norm(T[..., :3, 3] - t, axis=-1)))
-    errors, translation = np.concatenate(errors), np.concatenate(translation)
-    # The polished quaternion methods reach about 1e-15; LAPACK's SVD (arun-svd) and the orthonormal-matrix
-    # method stay within about 7e-15 (measured: 99th percentile 4-6e-15 for arun-svd).
-    typical = 2e-15 if name in QUATERNION_METHODS else 8e-15
-    assert np.quantile(errors, 0.99) < typical and errors.max() < 1.5e-14, (np.quantile(errors, 0.99), errors.max())
-    assert np.quantile(translation, 0.99) < typical and translation.max() < 1.5e-14
+        T = np.stack([estimator.estimate(model[i], measured[i]) for i in range(count)])
+    bound = rotation_bound(30, rotation_condition(model, measured))
+    rotation = rotation_error(T[:, :3, :3], R)
+    assert (rotation <= bound).all(), f"{np.max(rotation / bound):.2f} times the rounding bound"
+    # t = c - R c0: the rotation's error times |c0|, plus the rounding of the centroids (N eps |c|).
+    centroids = np.abs(model.mean(axis=1)).max(axis=1) + np.abs(measured.mean(axis=1)).max(axis=1)
+    translation = np.linalg.norm(T[:, :3, 3] - t, axis=-1)
+    assert (translation <= bound * (1 + centroids)).all()
 
 
 def test_moments_shift_only_problems_far_from_the_origin(rng):

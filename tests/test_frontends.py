@@ -209,3 +209,137 @@ def test_registration_experiment_records_runs_history_and_failures(tmp_path, mon
     assert first.iteration.iloc[0] == 0 and first.rotation_error_deg.iloc[0] > 5  # starts 10 degrees off
     assert first.rotation_error_deg.iloc[-1] < 1
     assert (tmp_path / "icp_synthetic.svg").is_file()
+
+
+# --- bad start poses, loop settings and options ----------------------------------------------------------------
+
+FRONT_ENDS = ["kdtree", "open3d", "kiss-icp"]
+ROTATION = rotation_about([1, 2, 3], 0.3)
+
+
+def _pose(R=ROTATION, t=(0.1, 0.2, 0.3), bottom=(0, 0, 0, 1)) -> np.ndarray:
+    T = homogeneous(np.asarray(R, dtype=float), t)
+    T[3] = bottom
+    return T
+
+
+def _nan_pose() -> np.ndarray:
+    T = _pose()
+    T[1, 2] = np.nan
+    return T
+
+
+BAD_INITS = {
+    "nan": (_nan_pose(), r"init has NaN or infinite entries at \[\[1, 2\]\]"),
+    "infinite translation": (_pose(t=(np.inf, 0, 0)), "NaN or infinite"),
+    "wrong shape": (np.eye(3), r"init must be a 4x4 homogeneous transform; got shape \(3, 3\)"),
+    "batch": (np.stack([np.eye(4)] * 2), r"got shape \(2, 4, 4\)"),
+    "not numbers": ([["a"] * 4] * 4, "init must be a 4x4 array of numbers"),
+    "singular": (_pose(R=np.diag([1.0, 1.0, 0.0])), r"rotation block is singular \(rank 2\)"),
+    "zero": (_pose(R=np.zeros((3, 3))), r"singular \(rank 0\)"),
+    "reflection": (_pose(R=ROTATION @ np.diag([1.0, 1.0, -1.0])), "determinant -1: a reflection"),
+    "scaled": (_pose(R=1.01 * ROTATION), r"init is not rigid: R\^T R differs from the identity by 0.02"),
+    "six digits": (_pose(R=np.round(ROTATION, 6)), "not rigid.*too few digits.*nearest_rigid"),
+    "bottom row": (_pose(bottom=(0, 0, 0, 2)), r"bottom row \(0, 0, 0, 1\) exactly; got \[0.0, 0.0, 0.0, 2.0\]"),
+    "projective": (_pose(bottom=(1e-3, 0, 0, 1)), "bottom row"),
+}
+
+
+@pytest.mark.parametrize("frontend", FRONT_ENDS)
+@pytest.mark.parametrize("case", list(BAD_INITS))
+def test_bad_init_is_refused_before_any_work(small_pair, frontend, case):
+    pair, _ = small_pair
+    init, match = BAD_INITS[case]
+    with pytest.raises(InvalidInputError, match=match):
+        frontends.align(pair.source, pair.target, frontend=frontend, init=init, voxel=8.0)
+
+
+def test_init_with_only_rounding_error_is_accepted():
+    from experiments.frontends.base import check_pose
+
+    rng = np.random.default_rng(3)
+    R = np.eye(3)
+    for _ in range(10_000):
+        R = R @ rotation_about(rng.standard_normal(3), 0.5)
+    deviation = np.abs(R.T @ R - np.eye(3)).max()
+    assert 1e-15 < deviation < 1e-11  # 10,000 compositions: rounding, far below the tolerance
+    np.testing.assert_array_equal(check_pose(homogeneous(R, [1, 2, 3])), homogeneous(R, [1, 2, 3]))
+
+
+@pytest.mark.parametrize("max_iterations", [0, -1, 2.5, True, "10"])
+def test_max_iterations_must_be_a_positive_integer(small_pair, max_iterations):
+    pair, start = small_pair
+    with pytest.raises(InvalidInputError, match="ICP: max_iterations must be an integer >= 1; got"):
+        frontends.align(pair.source, pair.target, init=start, max_iterations=max_iterations)
+
+
+@pytest.mark.parametrize("tolerance", [0, -1e-5, np.nan, np.inf, "1e-5", None])
+def test_tolerance_must_be_finite_and_positive(small_pair, tolerance):
+    pair, start = small_pair
+    with pytest.raises(InvalidInputError, match="ICP: tolerance must be a finite number > 0; got"):
+        frontends.align(pair.source, pair.target, init=start, tolerance=tolerance)
+
+
+BAD_OPTIONS = [
+    ("kdtree", "gate", 0.0, "a finite number > 0 or None"),
+    ("kdtree", "gate", -1.0, "a finite number > 0 or None"),
+    ("kdtree", "min_gate", np.inf, "a finite number > 0 or None"),
+    ("kdtree", "voxel", np.nan, "a finite number > 0 or None"),
+    ("kdtree", "shrink", 1.0, "a finite number > 1 or None"),
+    ("kdtree", "shrink", 0, "a finite number > 1 or None"),
+    ("kdtree", "trim", 1.0, r"a fraction in \[0, 1\); got 1.0"),
+    ("kdtree", "trim", -0.1, r"a fraction in \[0, 1\)"),
+    ("kdtree", "neighbours", 2, "an integer >= 3; got 2"),
+    ("kdtree", "neighbours", 12.0, "an integer >= 3; got 12.0"),
+    ("kdtree", "normals", "yes", "True or False"),
+    ("kdtree", "seed", -1, "an integer >= 0"),
+    ("open3d", "gate", "1", "a finite number > 0 or None; got '1'"),
+    ("open3d", "shrink", 0.5, "a finite number > 1 or None"),
+    ("open3d", "feature_voxel", -0.02, "a finite number > 0 or None"),
+    ("open3d", "inlier_distance", np.nan, "a finite number > 0 or None"),
+    ("open3d", "ransac_rounds", 0, "an integer >= 1; got 0"),
+    ("open3d", "ransac_batch", 1.5, "an integer >= 1; got 1.5"),
+    ("open3d", "global_registration", 1, "True or False; got 1"),
+    ("open3d", "seed", 0.5, "an integer >= 0"),
+    ("kiss-icp", "voxel", -1.0, "a finite number > 0 or None"),
+    ("kiss-icp", "max_points_per_voxel", 0, "an integer >= 1; got 0"),
+    ("kiss-icp", "max_points_per_voxel", True, "an integer >= 1; got True"),
+    ("kiss-icp", "initial_threshold", 0.0, "a finite number > 0 or None"),
+]
+
+
+@pytest.mark.parametrize(("frontend", "option", "value", "expected"), BAD_OPTIONS)
+def test_bad_option_names_the_front_end_and_the_option(frontend, option, value, expected):
+    with pytest.raises(InvalidInputError, match=f"^{frontend}: {option} must be {expected}"):
+        frontends.make(frontend, **{option: value})
+
+
+@pytest.mark.parametrize("frontend", FRONT_ENDS)
+def test_bad_option_through_align(small_pair, frontend):
+    pair, start = small_pair
+    with pytest.raises(InvalidInputError, match=f"{frontend}: voxel must be"):
+        frontends.align(pair.source, pair.target, frontend=frontend, init=start, voxel=0.0)
+
+
+@pytest.mark.parametrize("frontend", FRONT_ENDS)
+def test_unknown_option_lists_the_front_ends_options(frontend):
+    with pytest.raises(TypeError, match=f"front-end '{frontend}' has no option 'gaet'; its options: .*voxel"):
+        frontends.make(frontend, voxel=1.0, gaet=1.0)
+
+
+def test_numpy_numbers_are_valid_options():
+    made = frontends.make("open3d", voxel=np.float32(0.5), ransac_rounds=np.int64(5), global_registration=np.True_)
+    assert (made.voxel, made.ransac_rounds, made.global_registration) == (0.5, 5, True)
+
+
+@pytest.mark.parametrize("case", ["nan", "scaled", "reflection"])
+def test_kiss_icp_own_refuses_a_bad_init_before_kiss_icp_sees_it(small_pair, case):
+    """kiss-icp's Sophus would abort the whole process on a matrix that is not a rotation."""
+    from experiments.frontends.kiss import kiss_icp_own
+
+    pair, _ = small_pair
+    init, match = BAD_INITS[case]
+    with pytest.raises(InvalidInputError, match=match):
+        kiss_icp_own(pair.source, pair.target, init, voxel=8.0)
+    with pytest.raises(InvalidInputError, match="max_iterations must be an integer >= 1"):
+        kiss_icp_own(pair.source, pair.target, np.eye(4), max_iterations=0, voxel=8.0)

@@ -5,28 +5,18 @@ result = frontends.align(source, target, estimator="dq", frontend="kdtree", init
 result.transform, result.converged, result.history
 """
 
-from collections.abc import Callable
+import inspect
 
 import numpy as np
 
 from .base import CorrespondenceError, Correspondences, Frontend
 from .icp import AlignResult, Iteration, run_icp
 from .kdtree import KDTreeFrontend
+from .kiss import KissICPFrontend
+from .open3d_frontend import Open3DFrontend
 
-
-def _open3d(**options) -> Frontend:
-    from .open3d_frontend import Open3DFrontend
-
-    return Open3DFrontend(**options)
-
-
-def _kiss_icp(**options) -> Frontend:
-    from .kiss import KissICPFrontend
-
-    return KissICPFrontend(**options)
-
-
-FRONTENDS: dict[str, Callable[..., Frontend]] = {"kdtree": KDTreeFrontend, "open3d": _open3d, "kiss-icp": _kiss_icp}
+# Each class imports its library (open3d, kiss-icp) only when it is made.
+FRONTENDS: dict[str, type] = {"kdtree": KDTreeFrontend, "open3d": Open3DFrontend, "kiss-icp": KissICPFrontend}
 
 
 def names() -> list[str]:
@@ -35,12 +25,18 @@ def names() -> list[str]:
 
 
 def make(name: str, **options) -> Frontend:
-    """A front-end by name, configured with its options; an unknown name lists the available ones."""
+    """A front-end by name, configured with its options. An unknown name lists the available front-ends (KeyError),
+    an unknown option the front-end's options (TypeError), and a bad value says what it must be (InvalidInputError)."""
     try:
-        factory = FRONTENDS[name]
+        cls = FRONTENDS[name]
     except KeyError:
         raise KeyError(f"no front-end named {name!r}; available: {', '.join(names())}") from None
-    return factory(**options)
+    known = list(inspect.signature(cls).parameters)
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise TypeError(f"front-end {name!r} has no option {', '.join(map(repr, unknown))}; its options: "
+                        f"{', '.join(known)}")  # fmt: skip
+    return cls(**options)
 
 
 def align(
@@ -58,8 +54,9 @@ def align(
 
     `options` configure the front-end (see its class). An estimator that takes no weights or no directions
     runs without them, and `result.ignored` says so. Bad input raises a ValueError subclass that says what
-    happened: InvalidInputError for an empty or non-finite cloud, CorrespondenceError when no pairs, or too
-    few, are found; never the identity in place of a pose.
+    happened: InvalidInputError for an empty or non-finite cloud, an `init` that is not a rigid 4x4 transform, a
+    bad `max_iterations`, `tolerance` or option value; CorrespondenceError when no pairs, or too few, are found;
+    never the identity in place of a pose. An unknown option is a TypeError that lists the front-end's options.
     """
     return run_icp(
         source,

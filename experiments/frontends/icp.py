@@ -6,7 +6,7 @@ import numpy as np
 
 import estimators
 
-from .base import CorrespondenceError, Frontend, check_cloud, pose_change
+from .base import CorrespondenceError, Frontend, check_cloud, check_pose, int_option, pose_change, real_option
 
 MIN_PAIRS = 3
 
@@ -44,11 +44,15 @@ def run_icp(
     tolerance: float = 1e-5,
 ) -> AlignResult:
     """Iterate pairs -> estimate until the pose changes by less than `tolerance` (radians, and translation
-    relative to the target's extent) or `max_iterations` pass."""
+    relative to the target's extent) or `max_iterations` pass. `init`, when given, must be a rigid 4x4 transform
+    (see `check_pose`); bad input raises InvalidInputError before any work is done."""
+    max_iterations = int_option("ICP", "max_iterations", max_iterations, 1)
+    tolerance = real_option("ICP", "tolerance", tolerance, lambda v: v > 0, "a finite number > 0")
+    init = check_pose(init) if init is not None else None
     source, target = check_cloud(source, "source"), check_cloud(target, "target")
     solver = estimators.get(estimator)
     frontend.prepare(source, target)
-    pose = np.asarray(init, dtype=float) if init is not None else frontend.initial_pose(solver)
+    pose = init if init is not None else frontend.initial_pose(solver)
     pose = np.eye(4) if pose is None else pose
     start, extent = pose.copy(), float(np.ptp(target, axis=0).max())
     history, converged, ignored = [], False, set()

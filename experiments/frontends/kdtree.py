@@ -5,7 +5,16 @@ from scipy.spatial import cKDTree
 
 from estimators.geometry import apply
 
-from .base import CorrespondenceError, Correspondences, spacing
+from .base import (
+    CorrespondenceError,
+    Correspondences,
+    bool_option,
+    int_option,
+    positive_option,
+    real_option,
+    shrink_option,
+    spacing,
+)
 from .geometry import estimate_normals, voxel_downsample
 
 NORMAL_SIGMA = 0.1
@@ -31,11 +40,14 @@ class KDTreeFrontend:
     def __init__(self, *, gate: float | None = None, shrink: float | None = 3.0, min_gate: float | None = None,
                  trim: float = 0.0, voxel: float | None = None, normals: bool = False, neighbours: int = 12,
                  seed: int = 0) -> None:  # fmt: skip
-        if not 0 <= trim < 1:
-            raise ValueError(f"trim must be a fraction in [0, 1); got {trim}")
-        self.gate, self.shrink, self.min_gate, self.trim = gate, shrink, min_gate, trim
-        self.voxel, self.normals, self.neighbours = voxel, normals, neighbours
-        self.rng = np.random.default_rng(seed)
+        owner = self.name
+        self.gate, self.min_gate = positive_option(owner, "gate", gate), positive_option(owner, "min_gate", min_gate)
+        self.shrink, self.voxel = shrink_option(owner, shrink), positive_option(owner, "voxel", voxel)
+        self.trim = real_option(owner, "trim", trim, lambda v: 0 <= v < 1, "a fraction in [0, 1)")
+        self.normals = bool_option(owner, "normals", normals)
+        # A normal is the smallest principal direction of the neighbourhood: it takes 3 points to span a plane.
+        self.neighbours = int_option(owner, "neighbours", neighbours, 3)
+        self.rng = np.random.default_rng(int_option(owner, "seed", seed, 0))
 
     def prepare(self, source: np.ndarray, target: np.ndarray) -> None:
         self.source = voxel_downsample(source, self.voxel) if self.voxel else source

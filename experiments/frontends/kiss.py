@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from estimators.geometry import apply
 
-from .base import CorrespondenceError, Correspondences
+from .base import CorrespondenceError, Correspondences, check_pose, int_option, positive_option, real_option
 
 
 class KissICPFrontend:
@@ -31,12 +31,13 @@ class KissICPFrontend:
         max_points_per_voxel: int = 20,
         initial_threshold: float | None = None,
     ) -> None:
+        self.voxel = positive_option(self.name, "voxel", voxel)
+        self.max_points_per_voxel = int_option(self.name, "max_points_per_voxel", max_points_per_voxel, 1)
+        self.initial_threshold = positive_option(self.name, "initial_threshold", initial_threshold)
         from kiss_icp import mapping, threshold, voxelization
         from kiss_icp.config import KISSConfig
 
         self._mapping, self._threshold, self._voxelization, self._config = mapping, threshold, voxelization, KISSConfig
-        self.voxel, self.max_points_per_voxel = voxel, max_points_per_voxel
-        self.initial_threshold = initial_threshold
 
     def prepare(self, source: np.ndarray, target: np.ndarray) -> None:
         extent = float(np.ptp(target, axis=0).max())
@@ -86,21 +87,23 @@ class KissICPFrontend:
 
 def kiss_icp_own(source: np.ndarray, target: np.ndarray, init: np.ndarray, *, max_iterations: int = 500,
                  convergence: float = 1e-4, **options) -> np.ndarray:  # fmt: skip
-    """kiss-icp's own registration of `source` to the voxel map of `target`, from `init`."""
+    """kiss-icp's own registration of `source` to the voxel map of `target`, from `init` (a rigid 4x4 transform)."""
     from kiss_icp.registration import Registration
 
-    from ..datasets import nearest_rigid
-
+    # kiss-icp's Sophus aborts the whole process on a rotation that is not orthogonal to ~1e-5: check_pose refuses
+    # any start that far off (its tolerance is 1e-9), and the other arguments are checked before kiss-icp sees them.
+    init = check_pose(init)
+    max_iterations = int_option("kiss-icp registration", "max_iterations", max_iterations, 1)
+    convergence = real_option("kiss-icp registration", "convergence", convergence, lambda v: v > 0, "a number > 0")
     frontend = KissICPFrontend(**options)
     frontend.prepare(source, target)
     sigma = frontend.sigma()
     registration = Registration(max_num_iterations=max_iterations, convergence_criterion=convergence)
     return np.asarray(
         registration.align_points_to_map(
-            # kiss-icp's Sophus aborts the whole process on a rotation that is not orthogonal to ~1e-5.
             points=frontend.source,
             voxel_map=frontend.map,
-            initial_guess=nearest_rigid(np.asarray(init, dtype=float)),
+            initial_guess=init,
             max_correspondance_distance=3 * sigma,
             kernel=sigma / 3,
         )

@@ -11,7 +11,15 @@ from scipy.spatial import cKDTree
 
 from estimators.geometry import apply
 
-from .base import CorrespondenceError, Correspondences, spacing
+from .base import (
+    CorrespondenceError,
+    Correspondences,
+    bool_option,
+    int_option,
+    positive_option,
+    shrink_option,
+    spacing,
+)
 
 
 class Open3DFrontend:
@@ -21,13 +29,18 @@ class Open3DFrontend:
                  voxel: float | None = None, global_registration: bool = False, feature_voxel: float | None = None,
                  ransac_rounds: int = 60, ransac_batch: int = 1000, inlier_distance: float | None = None,
                  seed: int = 0) -> None:  # fmt: skip
+        owner = self.name
+        self.gate, self.min_gate = positive_option(owner, "gate", gate), positive_option(owner, "min_gate", min_gate)
+        self.shrink, self.voxel = shrink_option(owner, shrink), positive_option(owner, "voxel", voxel)
+        self.global_registration = bool_option(owner, "global_registration", global_registration)
+        self.feature_voxel = positive_option(owner, "feature_voxel", feature_voxel)
+        self.ransac_rounds = int_option(owner, "ransac_rounds", ransac_rounds, 1)
+        self.ransac_batch = int_option(owner, "ransac_batch", ransac_batch, 1)
+        self.inlier_distance = positive_option(owner, "inlier_distance", inlier_distance)
+        self.rng = np.random.default_rng(int_option(owner, "seed", seed, 0))
         import open3d
 
         self.o3d = open3d
-        self.gate, self.shrink, self.min_gate, self.voxel = gate, shrink, min_gate, voxel
-        self.global_registration, self.feature_voxel = global_registration, feature_voxel
-        self.ransac_rounds, self.ransac_batch, self.inlier_distance = ransac_rounds, ransac_batch, inlier_distance
-        self.rng = np.random.default_rng(seed)
 
     def _cloud(self, points: np.ndarray):
         return self.o3d.geometry.PointCloud(self.o3d.utility.Vector3dVector(np.array(points, order="C")))
