@@ -11,14 +11,16 @@ instead of returning a wrong answer.
 
 # The built-in estimators register themselves on import.
 from . import arun_svd, dq, faugeras_hebert, horn_orthonormal, horn_quaternion  # noqa: F401
-from .errors import DegenerateInputError, InvalidInputError, PluginUnavailableError
-from .problem import Moments, Problem, validate
+from .errors import DegenerateInputError, IllConditionedWarning, InvalidInputError, PluginUnavailableError
+from .moments import Moments
+from .problem import Problem, validate
 from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register, unavailable
 
 __all__ = [
     "ENTRY_POINT_GROUP",
     "DegenerateInputError",
     "Estimator",
+    "IllConditionedWarning",
     "InvalidInputError",
     "Moments",
     "PluginUnavailableError",

@@ -7,7 +7,7 @@ minimiser of the joint cost E: sum a |R n0 - n|^2 differs from -2 tr(R^T sum a n
 import numpy as np
 
 from .geometry import homogeneous
-from .problem import Moments
+from .moments import Moments
 from .registry import register
 
 REFERENCE = (

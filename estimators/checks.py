@@ -529,3 +529,154 @@ def check_reports_failing_batch_index(estimator: Estimator) -> None:
     measured = np.stack([_scene(43).inputs["measured_points"][:8]] * 3)
     model[1], measured[1] = collinear["model_points"], collinear["measured_points"]
     _assert_raises(DegenerateInputError, "(1,)", estimator, model_points=model, measured_points=measured)
+
+
+# --- extremes: scale, weights, non-unique optima, masks -------------------------------------------------------
+
+
+@_check("weights")
+def check_invariant_to_scaling_the_weights(estimator: Estimator) -> None:
+    # The cost is invariant to scaling all weights: uniform weights of 1e-200 or 1e200 give the unweighted answer.
+    scene = _scene(44, noise=0.1)
+    expected = estimator.estimate(**scene.inputs)
+    for weight in (1e-200, 1e200):
+        T = estimator.estimate(**scene.inputs, point_weights=np.full(12, weight))
+        _assert_transform_close(T, expected, scene.scale, SAME, f"uniform weights {weight:g}")
+
+
+@_check("weights")
+def check_exact_with_one_extreme_weight(estimator: Estimator) -> None:
+    # Noise-free data fit exactly under any weights, also when one pair outweighs the rest by 1e100.
+    scene = _scene(45, n_points=10)
+    for weight in (1e45, 1e100, 1e200):
+        weights = np.ones(10)
+        weights[3] = weight
+        T = estimator.estimate(**scene.inputs, point_weights=weights)
+        _assert_transform_close(T, scene.T, scene.scale, EXACT, f"one weight of {weight:g}")
+
+
+@_check()
+def check_invariant_to_scaling_the_coordinates(estimator: Estimator) -> None:
+    # A well-shaped set is well posed at any size: coordinates scaled by 1e-100 .. 1e100 give the same rotation.
+    scene = _scene(46, noise=0.0)
+    for factor in (1e-100, 1e-30, 1e30, 1e100):
+        inputs = {k: v * factor for k, v in scene.inputs.items()}
+        T = estimator.estimate(**inputs)
+        _assert_transform_close(
+            T, scene.T * [1, 1, 1, factor], scene.scale * factor, EXACT, f"coordinates x {factor:g}"
+        )
+
+
+@_check()
+def check_rejects_rank_one_cross_covariance(estimator: Estimator) -> None:
+    # Model and measured sets that each span a plane but whose cross-covariance has rank one leave a family of
+    # rotations equally good, in any frame: DegenerateInputError, never one of them picked by rounding.
+    model = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0.0]])
+    measured = np.array([[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, 1.0]])
+    rng = np.random.default_rng(47)
+    for _ in range(10):
+        F, G = random_rotations(rng, (2,))
+        _assert_raises(DegenerateInputError, "rank below two", estimator, model_points=model @ F.T,
+                       measured_points=measured @ G.T)  # fmt: skip
+
+
+@_check()
+def check_rejects_a_mirror_with_tied_singular_values(estimator: Estimator) -> None:
+    # A reflected set whose cross-covariance has two equal smaller singular values has a circle of best proper
+    # rotations (Umeyama 1991): DegenerateInputError, in any frame.
+    model = np.vstack([np.eye(3), -np.eye(3)])
+    rng = np.random.default_rng(48)
+    for _ in range(10):
+        F, G = random_rotations(rng, (2,))
+        _assert_raises(DegenerateInputError, "reflection", estimator, model_points=model @ F.T,
+                       measured_points=(model * [1, 1, -1]) @ G.T)  # fmt: skip
+
+
+@_check()
+def check_masked_features_are_left_out(estimator: Estimator) -> None:
+    # A masked coordinate (numpy.ma) removes its pair: a masked outlier has no influence.
+    scene = _scene(49, noise=0.0)
+    measured = scene.inputs["measured_points"].copy()
+    measured[4] += 100.0
+    mask = np.zeros(measured.shape, bool)
+    mask[4, 1] = True
+    T = estimator.estimate(scene.inputs["model_points"], np.ma.array(measured, mask=mask))
+    _assert_transform_close(T, scene.T, scene.scale, EXACT, "masked outlier")
+
+
+@_check()
+def check_single_call_as_exact_as_a_batch(estimator: Estimator) -> None:
+    # On nearly collinear noise-free points and a near half-turn, one problem per call is as exact as a batch.
+    rng = np.random.default_rng(50)
+    model = np.concatenate([rng.uniform(-1, 1, (30, 10, 1)), 1e-3 * rng.standard_normal((30, 10, 2))], axis=-1)
+    R = np.stack([_rotation_about(rng.standard_normal(3), np.radians(172)) for _ in range(30)])
+    measured = model @ np.swapaxes(R, -1, -2)
+    # An estimator may refuse such data as beyond its own method (DegenerateInputError); what it returns counts.
+    answers = {"batch": _or_refused(lambda: estimator.estimate(model, measured))}
+    answers |= {f"problem {i} alone": _or_refused(lambda i=i: estimator.estimate(model[i], measured[i])[None])
+                for i in range(30)}  # fmt: skip
+    for what, T in answers.items():
+        if T is None:
+            continue
+        expected = R if what == "batch" else R[int(what.split()[1])][None]
+        error = float(rotation_error(T[:, :3, :3], expected).max())
+        assert error <= NEAR_DEGENERATE, f"{what}: rotation off by {error:.3g} rad; allowed {NEAR_DEGENERATE:g}"
+
+
+def _or_refused(call: Callable[[], np.ndarray]) -> np.ndarray | None:
+    try:
+        return call()
+    except DegenerateInputError:
+        return None
+
+
+@_check("weights")
+def check_lopsided_weights(estimator: Estimator) -> None:
+    # One pair weighted 1e10 beside one of weight 1 (scipy's stand-in for an exact constraint): refused by default
+    # as ill-conditioned, naming the weights; with on_degenerate="warn" an IllConditionedWarning and the rotation
+    # within scipy's 1e-4 of the exactly constrained one (or the estimator's own DegenerateInputError).
+    import warnings
+
+    from .errors import IllConditionedWarning
+
+    rng = np.random.default_rng(51)
+    for _ in range(5):
+        directions = random_rotations(rng, (4,))[:, 0]
+        model = np.vstack([3 * directions[0], 4 * directions[1], np.zeros(3)])
+        R = _constrained_rotation(directions[2], directions[3], model[0], model[1])
+        measured = np.vstack([directions[2], 2 * directions[3], np.zeros(3)])
+        inputs = {"model_points": model, "measured_points": measured, "point_weights": [1e10, 1, 1e10]}
+        _assert_raises(DegenerateInputError, "weights concentrate", estimator, **inputs)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                T = estimator.estimate(**inputs, on_degenerate="warn")
+            except DegenerateInputError:
+                continue
+        assert any(issubclass(w.category, IllConditionedWarning) for w in caught), "no IllConditionedWarning"
+        off = float(np.abs(T[:3, :3] - R).max())
+        assert off <= 1e-4, f"with on_degenerate='warn' the rotation is off by {off:.3g} (scipy allows 1e-4)"
+
+
+NEAR_DEGENERATE = 1e-9
+"""Rad: noise-free points 1e-3 off a line fix the rotation to about 18 eps / 1e-6 = 4e-9 at worst
+(conditioning.MAX_IMPRECISION's estimate); typical errors are far smaller."""
+
+
+def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    from .geometry import rotation_about
+
+    return rotation_about(axis, angle)
+
+
+def _constrained_rotation(a1: np.ndarray, a2: np.ndarray, b1: np.ndarray, b2: np.ndarray) -> np.ndarray:
+    """The rotation taking b1's direction exactly onto a1's and b2's as close to a2's as that allows (the limit of
+    an infinite weight on the first pair, TRIAD)."""
+
+    def frame(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        x = u / np.linalg.norm(u)
+        z = np.cross(x, v)
+        z /= np.linalg.norm(z)
+        return np.column_stack([x, np.cross(z, x), z])
+
+    return frame(a1, a2) @ frame(b1, b2).T

@@ -79,15 +79,35 @@ def _require_unit_dual_quaternion(r: np.ndarray, s: np.ndarray) -> None:
             raise InvalidInputError(f"{batch_location(bad, batch_shape)}the dual quaternion violates {what}")
 
 
-def to_transform(r: np.ndarray, s: np.ndarray) -> np.ndarray:
+def to_transform(r: np.ndarray, s: np.ndarray, *, normalize: bool = False) -> np.ndarray:
     """The 4x4 homogeneous transform of the dual quaternion r + eps s (eqs. 17-20).
 
     R is eq. 17 (equivalently the top-left block of W(r)^T Q(r), eq. 18); the translation quaternion is
-    W(r)^T s = (1/2) [t; 0] (eqs. 19-20), so t = 2 (W(r)^T s)[:3].
+    W(r)^T s = (1/2) [t; 0] (eqs. 19-20), so t = 2 (W(r)^T s)[:3]. By default r and s must satisfy eqs. 13-14 to
+    UNIT_TOLERANCE; `normalize=True` first maps a dual quaternion that is unit only to its printed precision to
+    the nearest unit one (`normalized`).
     """
     r, s = np.asarray(r, dtype=float), np.asarray(s, dtype=float)
+    if normalize:
+        r, s = normalized(r, s)
     _require_unit_dual_quaternion(r, s)
     return unchecked_transform(r, s)
+
+
+def normalized(r: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit dual quaternion nearest r + eps s: r / |r|, and s / |r| without its component along r (eqs. 13-14).
+
+    For dual quaternions that are unit only to the digits they were written with; a zero or non-finite r is an
+    InvalidInputError, not a guess.
+    """
+    r, s = np.asarray(r, dtype=float), np.asarray(s, dtype=float)
+    if r.shape[-1:] != (4,) or s.shape[-1:] != (4,):
+        raise InvalidInputError(f"r and s must have shape (..., 4); got {r.shape} and {s.shape}")
+    length = np.linalg.norm(r, axis=-1, keepdims=True)
+    if not (np.isfinite(r).all() and np.isfinite(s).all()) or (length == 0).any():
+        raise InvalidInputError("normalizing needs finite r and s with r non-zero")
+    r, s = r / length, s / length
+    return r, s - np.sum(r * s, axis=-1, keepdims=True) * r
 
 
 def unchecked_transform(r: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -129,10 +149,12 @@ def rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
     return np.where(r[..., 3:] < 0, -r, r)
 
 
-def from_transform(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def from_transform(T: np.ndarray, *, normalize: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The dual quaternion (r, s) of 4x4 homogeneous transforms T (eqs. 21-25), with r4 >= 0.
 
     r comes from R (eqs. 21-24, see `rotation_to_quaternion`); s = W(r) t with t = (1/2) [t; 0] (eq. 25).
+    `normalize=True` replaces R by the nearest proper rotation first (for matrices printed to a few digits); a
+    matrix whose nearest orthogonal matrix is a reflection is still refused.
     """
     T = np.asarray(T, dtype=float)
     if T.shape[-2:] != (4, 4):
@@ -140,6 +162,9 @@ def from_transform(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if not np.isfinite(T).all():
         raise InvalidInputError("T must be finite")
     R = T[..., :3, :3]
+    if normalize:
+        U, _, Vt = np.linalg.svd(R)
+        R = np.where((np.linalg.det(U @ Vt) > 0)[..., None, None], U @ Vt, R)
     orthonormality = np.linalg.norm(np.swapaxes(R, -1, -2) @ R - np.eye(3), axis=(-2, -1))
     improper = (orthonormality > 1e-6) | (np.linalg.det(R) < 0)
     bottom_row = np.abs(T[..., 3, :] - [0, 0, 0, 1]).max(axis=-1) > 0

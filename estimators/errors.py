@@ -9,6 +9,11 @@ class DegenerateInputError(ValueError):
     """The features are well formed but do not determine a unique rigid transform."""
 
 
+class IllConditionedWarning(RuntimeWarning):
+    """An estimate returned on request (`on_degenerate="warn"`) although the data fix its rotation only poorly;
+    the message states the precision they allow."""
+
+
 class PluginUnavailableError(ImportError):
     """Raised by a plugin whose library is not installed: the registry skips it without a warning."""
 

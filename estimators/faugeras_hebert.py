@@ -7,16 +7,19 @@ eigenvalue of B = sum w (Q(n) - W(n0))^T (Q(n) - W(n0)). For unit quaternions r 
 r^T B r = const - 2 r^T (sum w Q(n)^T W(n0)) r, so r is the top eigenvector of sum w Q(n)^T W(n0). The
 translation is then the linear least-squares solution for that rotation, t = c - R c0. With directions this
 is not the minimiser of the joint cost E (Walker et al. 1991, Sec. 1, contrast it with the DQ solve); that
-difference is a result of the suite.
+difference is a result of the suite. Whether the directions fix the rotation on their own is decided as the
+joint problem's uniqueness is (`conditioning`): rank two to the rounding of their cross-moment, and with a
+negative determinant two distinct smaller singular values.
 """
 
 import numpy as np
 
 from . import dualquat
+from .conditioning import assess_matrix
 from .errors import DegenerateInputError, batch_location
 from .geometry import homogeneous
 from .linalg import rotation_quaternion
-from .problem import Moments, cross_rank_below_two
+from .moments import Moments
 from .registry import register
 
 REFERENCE = (
@@ -35,8 +38,10 @@ REFERENCE = (
 )
 def solve(m: Moments) -> np.ndarray:
     """Rotation from the directions (or the centred points), then the least-squares translation."""
-    from_directions = ~cross_rank_below_two(m.direction_cross)
-    undetermined = ~from_directions & cross_rank_below_two(m.centred_cross)
+    directions = assess_matrix(m.direction_cross, m.features, m.direction_weight)
+    from_directions = ~directions.undetermined
+    points = assess_matrix(m.centred_cross, m.features, m.cross_magnitude - m.direction_weight)
+    undetermined = ~from_directions & points.undetermined
     if undetermined.any():
         raise DegenerateInputError(
             f"{batch_location(undetermined, undetermined.shape)}the separate solve needs either two "

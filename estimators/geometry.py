@@ -15,10 +15,13 @@ def homogeneous(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return T
 
 
-def from_reference_frames(T: np.ndarray, model_origin: np.ndarray, measured_origin: np.ndarray) -> np.ndarray:
-    """Undo a change of origins: T maps p0 - o0 to p - o; the result maps p0 to p."""
-    out = T.copy()
-    out[..., :3, 3] = T[..., :3, 3] + measured_origin - (T[..., :3, :3] @ model_origin[..., None])[..., 0]
+def from_reference_frames(
+    T: np.ndarray, model_origin: np.ndarray, measured_origin: np.ndarray, scale: np.ndarray | float = 1.0
+) -> np.ndarray:
+    """Undo a change of frames: T maps (p0 - o0) / L to (p - o) / L; the result maps p0 to p."""
+    out = np.array(T, dtype=float)
+    shift = np.asarray(scale, dtype=float)[..., None] * T[..., :3, 3]
+    out[..., :3, 3] = shift + measured_origin - (T[..., :3, :3] @ model_origin[..., None])[..., 0]
     return out
 
 

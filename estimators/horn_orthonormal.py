@@ -9,14 +9,17 @@ det M <= 0 the solver uses HHN's rank-two form: R u_i = M u_i / sqrt(l_i) for i 
 R (u1 x u2) = R u1 x R u2, the proper rotation closest to M. It is exact for any M with l2 > 0 and equals
 Umeyama's reflection-corrected answer when det M < 0. Because M^T M squares the condition number, the method
 cannot resolve nearly collinear features that SVD still handles; it raises DegenerateInputError for them
-(RESOLVABLE_RATIO) rather than return a rotation that is off by degrees.
+(RESOLVABLE_RATIO) rather than return a rotation that is off by degrees. Above that limit, two Newton steps on
+SO(3) of the method's own objective tr(R^T M) remove the rounding that forming M^T M adds (`POLISH_STEPS`).
 """
 
 import numpy as np
 
+from . import dualquat
 from .errors import DegenerateInputError, batch_location
 from .geometry import homogeneous
-from .problem import Moments
+from .linalg import polish_rotation
+from .moments import Moments
 from .registry import register
 
 REFERENCE = (
@@ -26,6 +29,10 @@ REFERENCE = (
 
 RANK_TWO_RATIO = 1e-4
 """Below this l3 / l1 the third column of M S^-1 would point wrong by more than about 100 eps."""
+
+POLISH_STEPS = 2
+"""Newton converges quadratically from R's error of about eps l1 / l2 (at most 2e-6 above RESOLVABLE_RATIO):
+two steps reach the rounding floor."""
 
 RESOLVABLE_RATIO = 1e-10
 """Below this l2 / l1 eigh of M^T M cannot resolve u2 to better than about 1e-6 rad (eps l1 / l2): the
@@ -42,6 +49,8 @@ method itself cannot solve the problem, even where the data determine it, so it 
 def solve(m: Moments) -> np.ndarray:
     """R = M (M^T M)^(-1/2) from the eigen-decomposition of M^T M; the rank-two form where M is near singular."""
     M = np.swapaxes(m.cross_covariance, -1, -2)
+    # R is invariant to scaling M; entries of order 1 keep M^T M from underflowing when the weights concentrate.
+    M = M / np.maximum(np.abs(M).max(axis=(-2, -1), keepdims=True), np.finfo(float).tiny)
     eigenvalues, U = np.linalg.eigh(np.swapaxes(M, -1, -2) @ M)
     eigenvalues, U = eigenvalues[..., ::-1], U[..., ::-1]  # descending: l1 >= l2 >= l3
     images = M @ U
@@ -63,4 +72,10 @@ def solve(m: Moments) -> np.ndarray:
     R_full = columns @ np.swapaxes(U, -1, -2)
     R_rank_two = rank_two_columns @ np.swapaxes(rank_two_u, -1, -2)
     R = np.where(full_rank[..., None, None], R_full, R_rank_two)
+    # M^T M squares the condition number, and with it the rounding of R; Newton steps on SO(3) for the same
+    # objective tr(R^T M) (which R = M S^-1 maximises) take it back to the rounding of M itself.
+    r = dualquat.rotation_to_quaternion(R).reshape(-1, 4)
+    for _ in range(POLISH_STEPS):
+        r = polish_rotation(r, m.cross_covariance.reshape(-1, 3, 3))
+    R = dualquat.rotation_matrix(r).reshape(R.shape)
     return homogeneous(R, m.translation(R))

@@ -9,7 +9,7 @@ import numpy as np
 from . import dualquat
 from .geometry import homogeneous
 from .linalg import rotation_quaternion
-from .problem import Moments
+from .moments import Moments
 from .registry import register
 
 REFERENCE = (

@@ -64,16 +64,18 @@ def rotation_quaternion(A: np.ndarray, H: np.ndarray, scalar_first: bool = False
 
     A (..., 4, 4) is the estimator's symmetric matrix (its quaternion scalar first if `scalar_first`), H
     (..., 3, 3) the model-by-measured cross-covariance whose cost it maximises. Small batches take eigh's
-    eigenvector, accurate to a few eps; larger ones the Newton-adjugate one, polished by `polish_rotation`.
+    eigenvector, larger ones the Newton-adjugate one; both are polished by `polish_rotation`.
     """
     A = np.asarray(A, dtype=float)
     flat = A.reshape(-1, 4, 4)
-    small = len(flat) < SMALL_BATCH
-    vector = np.linalg.eigh(flat)[1][..., :, -1] if small else _newton_eigenvector(flat)
+    # Eigenvectors do not change with the scale of A; entries of order 1 keep its powers from under- or
+    # overflowing (weights that concentrate on one point leave A of order 1e-200).
+    flat = flat / np.maximum(np.abs(flat).max(axis=(-2, -1), keepdims=True), np.finfo(float).tiny)
+    vector = np.linalg.eigh(flat)[1][..., :, -1] if len(flat) < SMALL_BATCH else _newton_eigenvector(flat)
     if scalar_first:
         vector = np.roll(vector, -1, axis=-1)
-    if not small:
-        vector = polish_rotation(vector, np.asarray(H, dtype=float).reshape(-1, 3, 3))
+    # The polish for every batch size: a single problem is then exactly as accurate as the same one in a batch.
+    vector = polish_rotation(vector, np.asarray(H, dtype=float).reshape(-1, 3, 3))
     return _positive_scalar(vector).reshape(*A.shape[:-2], 4)
 
 
@@ -127,6 +129,8 @@ def polish_rotation(r: np.ndarray, H: np.ndarray) -> np.ndarray:
     w = (sym P - tr P I)^-1 g, and the result is the quaternion r * [w / 2, 1], normalised. Computed on one
     array per entry, like `_newton_eigenvector`.
     """
+    # The step is invariant to scaling H; scaling it to entries of order 1 keeps the 3x3 solve from underflowing.
+    H = H / np.maximum(np.abs(H).max(axis=(-2, -1), keepdims=True), np.finfo(float).tiny)
     x, y, z, w = (r[:, i] for i in range(4))
     # R0 by eq. 17, entry by entry.
     xx, yy, zz, ww = x * x, y * y, z * z, w * w

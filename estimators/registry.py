@@ -15,8 +15,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .errors import PluginUnavailableError
-from .problem import Problem, require_determined, validate
+from .conditioning import OnDegenerate, require_determined
+from .errors import InvalidInputError, PluginUnavailableError
+from .geometry import from_reference_frames
+from .problem import Problem, validate
 
 ENTRY_POINT_GROUP = "rigidbench.estimators"
 
@@ -49,8 +51,16 @@ class Estimator:
         measured_directions=None,
         point_weights=None,
         direction_weights=None,
+        on_degenerate: OnDegenerate = "raise",
     ) -> np.ndarray:
-        """The 4x4 transform T (shape (..., 4, 4)) with measured ~ R model + t minimising the one cost E."""
+        """The 4x4 transform T (shape (..., 4, 4)) with measured ~ R model + t minimising the one cost E.
+
+        Features that do not fix the transform raise DegenerateInputError; so do features that fix its rotation
+        only to worse than `conditioning.MAX_IMPRECISION` rad, unless `on_degenerate="warn"`, which returns the
+        estimate with an IllConditionedWarning stating the precision the data allow.
+        """
+        if on_degenerate not in ("raise", "warn"):
+            raise InvalidInputError(f"on_degenerate must be 'raise' or 'warn'; got {on_degenerate!r}")
         problem = validate(
             model_points,
             measured_points,
@@ -62,26 +72,39 @@ class Estimator:
             supports_weights=self.supports_weights,
             estimator=f"estimator {self.name!r}",
         )
-        require_determined(problem)
+        require_determined(problem, on_degenerate)
         return self.solve(problem)
 
     def solve(self, problem: Problem) -> np.ndarray:
         """Call the solver on an already validated problem."""
         if self.takes == "moments":
             return self.solver(problem.moments)
-        directions = (
-            {
+        # Array solvers see the problem in the moments' frame: about a reference point of each cloud, scaled to
+        # unit extent, weights at most 1 (see `Moments`); their answer is mapped back. So every plugin inherits
+        # the built-ins' range of scales, and none sees a coordinate its squares could overflow.
+        m = problem.moments
+        unit = np.where(m.scale > 0, m.scale, 1.0)  # coincident points: nothing to scale
+        scale = unit[..., None, None]
+        b = problem.point_weights / problem.point_weights.max(axis=-1, keepdims=True)
+        directions = {}
+        if problem.has_directions:
+            # Relative to points of weight b, directions weigh a / (b_max L^2), capped so that it stays finite.
+            relative = m.direction_scale / np.maximum(m.point_share, 1e-300)
+            directions = {
                 "model_directions": problem.model_directions,
                 "measured_directions": problem.measured_directions,
-                "direction_weights": problem.direction_weights,
+                "direction_weights": np.minimum(problem.direction_weights * relative[..., None], 1e300),
             }
-            if problem.has_directions
-            else {}
+        T = np.asarray(
+            self.solver(
+                (problem.model_points - m.model_origin[..., None, :]) / scale,
+                (problem.measured_points - m.measured_origin[..., None, :]) / scale,
+                point_weights=b,
+                **directions,
+            ),
+            dtype=float,
         )
-        T = self.solver(
-            problem.model_points, problem.measured_points, point_weights=problem.point_weights, **directions
-        )
-        return np.asarray(T, dtype=float)
+        return from_reference_frames(T, m.model_origin, m.measured_origin, unit)
 
 
 class _Registry:

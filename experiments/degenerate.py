@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 
 import estimators
+from estimators.conditioning import MAX_IMPRECISION
 from estimators.geometry import apply, cost, rotation_error
-from estimators.problem import DEGENERACY_TOLERANCE
 
 from . import scenes
 from .config import Experiment
@@ -124,7 +124,10 @@ def regime(case: str, closeness: float, noise: float, guarded: bool) -> str:
     'undetermined' (a raw solve of model features that do not fix the rotation to double precision: rounding
     picks the answer), 'rounding' (errors are the rounding of the data: noise-free, or noise too small against
     it) or 'statistical' (Monte Carlo statistics of the noise)."""
-    undetermined = case == "collinear" or (case == "nearly-collinear" and closeness**2 <= DEGENERACY_TOLERANCE)
+    # Points `closeness` off a line give the cross-covariance s2 / s1 ~ closeness^2, so the rounding of a
+    # 10-point sum, ~18 eps, fixes the rotation only to 18 eps / closeness^2 (estimators.conditioning).
+    limit = 18 * np.finfo(float).eps / MAX_IMPRECISION
+    undetermined = case == "collinear" or (case == "nearly-collinear" and closeness**2 <= limit)
     if undetermined and not guarded:
         return "undetermined"
     scale = closeness if case.startswith("nearly") else 1.0

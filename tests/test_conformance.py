@@ -46,8 +46,9 @@ def _ignores_weights(model_points, measured_points, point_weights):
 def test_kit_passes_a_correct_points_only_plugin():
     estimator = as_estimator(_svd_fit, "plain-svd", origin="test", reference="test", summary="test")
     failures = [r for r in run_checks(estimator) if not r.passed]
-    # A plain SVD without the reflection fix is the one known flaw it has.
-    assert [r.check for r in failures] == ["check_proper_rotation"]
+    # A plain SVD without the reflection fix is the one known flaw it has; the lopsided (planar) sets show it too.
+    assert [r.check for r in failures] == ["check_proper_rotation", "check_lopsided_weights"]
+    assert "det R = -1" in failures[0].detail
 
 
 @pytest.mark.parametrize(

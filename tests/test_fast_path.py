@@ -94,15 +94,32 @@ def test_accuracy_at_the_limit(rng, name, batch):
     assert (translation <= bound * (1 + centroids)).all()
 
 
-def test_moments_shift_only_problems_far_from_the_origin(rng):
+def test_moments_are_taken_about_the_heaviest_point_or_the_far_centroid(rng):
     model = rng.uniform(-1, 1, (3, 10, 3))
     measured = model + np.array([[[0.5, 0, 0]], [[1e6, 0, 0]], [[0, 0, 0]]])
-    moments = Moments.of(estimators.validate(model, measured))
-    np.testing.assert_array_equal(moments.measured_origin[[0, 2]], 0)
-    np.testing.assert_allclose(moments.measured_origin[1], measured[1].mean(0), rtol=1e-12)
+    weights = np.ones((3, 10))
+    weights[2, 7] = 5.0
+    moments = Moments.of(estimators.validate(model, measured, point_weights=weights))
+    np.testing.assert_array_equal(moments.measured_origin[0], measured[0, 0])  # equal weights: the first point
+    np.testing.assert_array_equal(moments.measured_origin[2], measured[2, 7])  # the heaviest point
+    np.testing.assert_array_equal(moments.measured_origin[1], measured[1, 0])  # 1e6 away, but so is the cloud
+    far = measured.copy()
+    far[:, 0] += 50.0  # the reference point far from a cloud of size ~2: taken again about the centroid
+    again = Moments.of(estimators.validate(model, far))
+    np.testing.assert_allclose(again.measured_origin, far.mean(axis=1), rtol=1e-12)
 
 
-def test_overflowing_coordinates_are_rejected():
-    model = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]) * 1e200
+@pytest.mark.parametrize("scale", [1e-300, 1e-100, 1e200, 1e300])
+def test_coordinates_of_any_size_are_exact(scale):
+    # Sums are taken in the problem's own units: nothing overflows or underflows, and the answer scales.
+    model = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]]) * scale
+    R = rotation_about([1, 2, 3], 1.0)
+    T = estimators.get("dq").estimate(model, model @ R.T + scale)
+    assert rotation_error(T[:3, :3], R) < 1e-14
+    np.testing.assert_allclose(T[:3, 3], scale, rtol=1e-14)
+
+
+def test_coordinates_whose_differences_overflow_are_rejected():
+    model = np.array([[-1, 0, 0], [1, 0, 0], [0, 1, 0.0]]) * 1.5e308
     with pytest.raises(InvalidInputError, match="too large"):
         estimators.get("dq").estimate(model, model)

@@ -1,0 +1,195 @@
+"""Whether the features determine one rigid transform, and how precisely: the check every estimate passes first.
+
+The rotation of the joint cost maximises tr(R^T H) over proper rotations, H the cross-covariance of model and
+measured features (`Moments.cross_covariance`). With its singular values s1 >= s2 >= s3 and d the sign of det H,
+the maximiser is unique exactly when the gap s2 + d s3 is positive (Umeyama 1991: rank at least two, and when
+det H < 0, where the best proper rotation is a reflection's neighbour, also s2 > s3), and a perturbation dH of H
+moves it by at most |dH| / gap. H as computed carries rounding of up to about (n + 8) eps times
+`Moments.cross_magnitude` for n features (gamma_n for sums of n terms, Higham 2002, eq. 3.5, and a few eps for
+the centring and the SVD). Hence, per problem:
+
+- gap at most that rounding: no unique optimum, whatever the estimator; DegenerateInputError naming the case;
+- rounding / gap above MAX_IMPRECISION: the data fix the rotation only to that many radians; DegenerateInputError,
+  or with on_degenerate="warn" the estimate with an IllConditionedWarning stating the precision.
+
+Every threshold is relative to the problem's own scale (the moments are scale-free) and to its own rounding.
+"""
+
+import contextlib
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import numpy as np
+
+from .errors import DegenerateInputError, IllConditionedWarning, batch_location
+from .moments import Moments
+
+EPS = float(np.finfo(float).eps)
+
+MAX_IMPRECISION = 1e-6
+"""Radians: a problem whose rotation the data fix only worse than this (rounding / gap) is ill-conditioned."""
+
+OnDegenerate = Literal["raise", "warn"]
+
+
+def rounding_of_sums(features: int, magnitude: np.ndarray) -> np.ndarray:
+    """Absolute rounding of a sum of `features` terms whose absolute values add up to `magnitude`."""
+    return (features + 8) * EPS * magnitude
+
+
+def singular_values(H: np.ndarray) -> np.ndarray:
+    """Descending singular values of (..., 3, 3) matrices; zero where LAPACK does not converge (no unique answer)."""
+    try:
+        return np.linalg.svd(H, compute_uv=False)
+    except np.linalg.LinAlgError:
+        flat = H.reshape(-1, 3, 3)
+        values = np.zeros((len(flat), 3))
+        for i, matrix in enumerate(flat):
+            with contextlib.suppress(np.linalg.LinAlgError):
+                values[i] = np.linalg.svd(matrix, compute_uv=False)
+        return values.reshape((*H.shape[:-2], 3))
+
+
+def determinant(H: np.ndarray) -> np.ndarray:
+    """det of (..., 3, 3) matrices by the rule of Sarrus, without LAPACK."""
+    a, b, c = H[..., 0, :], H[..., 1, :], H[..., 2, :]
+    return np.einsum("...i,...i->...", a, np.cross(b, c))
+
+
+@dataclass(frozen=True)
+class Conditioning:
+    """How well each problem's features fix its rotation."""
+
+    singular_values: np.ndarray  # s1 >= s2 >= s3 of H, (..., 3)
+    determinant_sign: np.ndarray  # d, (...)
+    rounding: np.ndarray  # the absolute rounding H can carry, (...)
+
+    @cached_property
+    def gap(self) -> np.ndarray:
+        """s2 + d s3: the smallest sum of two singular values of the proper-rotation problem."""
+        return self.singular_values[..., 1] + self.determinant_sign * self.singular_values[..., 2]
+
+    @cached_property
+    def undetermined(self) -> np.ndarray:
+        """No unique optimum: the gap is within the rounding of H."""
+        return self.gap <= self.rounding
+
+    @cached_property
+    def precision(self) -> np.ndarray:
+        """How far rounding can move the rotation (radians); infinite where it is undetermined."""
+        with np.errstate(divide="ignore"):
+            return np.where(self.undetermined, np.inf, self.rounding / np.where(self.undetermined, 1.0, self.gap))
+
+    @cached_property
+    def ill_conditioned(self) -> np.ndarray:
+        return ~self.undetermined & (self.precision > MAX_IMPRECISION)
+
+
+def assess_matrix(H: np.ndarray, features: int, magnitude: np.ndarray) -> Conditioning:
+    """The conditioning of maximising tr(R^T H) for a cross-moment H summed from `features` terms whose absolute
+    values add up to at most `magnitude` per entry."""
+    return Conditioning(
+        singular_values=singular_values(H),
+        determinant_sign=np.where(determinant(H) < 0, -1.0, 1.0),
+        rounding=rounding_of_sums(features, magnitude),
+    )
+
+
+def assess(moments: Moments) -> Conditioning:
+    return assess_matrix(moments.cross_covariance, moments.features, moments.cross_magnitude)
+
+
+def require_determined(problem, on_degenerate: OnDegenerate = "raise") -> None:
+    """Raise DegenerateInputError unless the features determine one rigid transform well enough.
+
+    The translation needs a point; the rotation a unique optimum (see the module notes). Ill-conditioned problems
+    raise too, unless `on_degenerate="warn"`, which warns with IllConditionedWarning and lets the estimate run.
+    """
+    batch_shape = problem.batch_shape
+    if problem.model_points.shape[-2] == 0:
+        raise DegenerateInputError("no points: the translation is not determined without at least one point")
+    conditioning = assess(problem.moments)
+    if conditioning.undetermined.any():
+        raise DegenerateInputError(_cause(problem, conditioning, conditioning.undetermined, nearly=False))
+    ill = conditioning.ill_conditioned
+    if not ill.any():
+        return
+    worst = float(conditioning.precision[ill].max())
+    message = (
+        f"{_cause(problem, conditioning, ill, nearly=True)}; the data fix the rotation only to about {worst:.1g} rad "
+        f"(more than {MAX_IMPRECISION:g})"
+    )
+    if on_degenerate == "warn":
+        count = f"{int(ill.sum())} of {ill.size} problems: " if batch_shape else ""
+        warnings.warn(f"{count}{message}", IllConditionedWarning, stacklevel=3)
+        return
+    raise DegenerateInputError(
+        f"{message}. Pass on_degenerate='warn' to get the estimate anyway, with an IllConditionedWarning"
+    )
+
+
+# --- causes -------------------------------------------------------------------------------------------------
+
+
+def _cause(problem, conditioning: Conditioning, flagged: np.ndarray, nearly: bool) -> str:
+    """Why the first flagged problem's rotation is not fixed (`nearly`: not well fixed): one side's features, the
+    weights, a mirror, or the cross-covariance itself."""
+    index = tuple(int(i) for i in np.argwhere(flagged)[0]) if flagged.ndim else ()
+    where = batch_location(flagged, problem.batch_shape)
+    m = problem.moments
+    s = conditioning.singular_values[index]
+    almost = "nearly " if nearly else ""
+    for side in ("model", "measured"):
+        relative_gap = float(conditioning.gap[index] / s[0]) if nearly and s[0] > 0 else 0.0
+        if _spans_less_than_a_plane(problem, m, side, index, weighted=True, relative_gap=relative_gap):
+            if not _spans_less_than_a_plane(problem, m, side, index, weighted=False, relative_gap=relative_gap):
+                return (
+                    f"{where}the weights concentrate on {almost}collinear points: weighted, the {side} features "
+                    f"{'barely fix' if nearly else 'do not fix'} the rotation about their line, although with equal "
+                    f"weights they would"
+                )
+            if nearly:
+                shape, off = "nearly collinear or coincident", "well off their line"
+            else:
+                shape, off = "collinear or coincident (fewer than three non-collinear points)", "off their line"
+            return (
+                f"{where}the {side} features {'barely determine' if nearly else 'do not determine'} the rotation: "
+                f"the points are {shape} and no direction lies {off}. Add a point off the line or a direction feature"
+            )
+    relative = ", ".join(f"{v:.3g}" for v in s / s[0]) if s[0] > 0 else "0, 0, 0"
+    if conditioning.determinant_sign[index] < 0 and s[1] > conditioning.rounding[index]:
+        return (
+            f"{where}a reflection of the model fits the measured features better than any rotation, and the two "
+            f"smaller singular values of the cross-covariance are {almost}equal (relative singular values "
+            f"{relative}), so the best proper rotation is {'barely ' if nearly else 'not '}unique (Umeyama 1991)"
+        )
+    return (
+        f"{where}the cross-covariance of model and measured features {'nearly ' if nearly else ''}has rank below two "
+        f"(relative singular values {relative}): the measured features are not a rigid image of the model's, and a "
+        f"family of rotations fits them {'almost ' if nearly else ''}equally well"
+    )
+
+
+def _spans_less_than_a_plane(problem, m: Moments, side: str, index: tuple, weighted: bool, relative_gap: float) -> bool:
+    """Whether one side's centred points and directions span fewer than two directions: to rounding, or, for an
+    ill-conditioned problem (`relative_gap` > 0, the gap of H over s1), nearly enough to explain that gap. With the
+    weights as given (scaled as in `Moments`) or with every feature of positive weight weighted alike."""
+    scale = max(float(m.scale[index]), np.finfo(float).tiny)
+    points = (getattr(problem, f"{side}_points")[index] - getattr(m, f"{side}_origin")[index]) / scale
+    directions = getattr(problem, f"{side}_directions")[index]
+    b = problem.point_weights[index] / problem.point_weights[index].max()
+    a = problem.direction_weights[index] * m.direction_scale[index]
+    if weighted:
+        b = b * m.point_share[index]
+    else:
+        b, a = (b > 0).astype(float), (a > 0).astype(float)
+    centred = points - b @ points / b.sum() if b.sum() > 0 else points
+    scatter = (centred.T * b) @ centred + (directions.T * a) @ directions
+    magnitude = float(b @ np.einsum("ni,ni->n", centred, centred)) + float(a.sum())
+    values = np.linalg.eigvalsh(scatter)  # ascending
+    if values[1] <= rounding_of_sums(len(points) + len(directions), magnitude):
+        return True
+    # Nearly: this side is within a factor of 10 as close to a line as H is to rank one.
+    return bool(relative_gap > 0 and values[0] + values[1] <= 10 * relative_gap * values[2])

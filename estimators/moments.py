@@ -1,0 +1,192 @@
+"""The scale-free sufficient statistics that every built-in estimator solves from (docs/design.md, Performance).
+
+With point weights b and direction weights a, the cost E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 depends on
+the points through their weighted centroids and the cross-covariance of the centred points, and on the
+directions through sum a n0 n^T. Computed naively these sums overflow, underflow or cancel: squares of coordinates
+of 1e200, weights of 1e-200, one weight of 1e45 beside weights of 1, clouds 1e6 away from the origin. So:
+
+- coordinates are taken about a reference point of each cloud and divided by the problem's extent L (the
+  largest coordinate difference from the reference, over both clouds), so that every scaled coordinate is at
+  most 1 and no square can overflow or underflow whatever the units;
+- the reference point is the heaviest point (the first point for equal weights): a point that carries most of
+  the weight then contributes exactly zero instead of a rounding residue, and the centring correction is small;
+  a problem whose weighted centroid lies far from that point (relative to its spread) is taken again about the
+  centroid, so that centring costs less than a digit;
+- point weights are divided by their largest, and the point and direction terms of the cost by the larger of
+  b_max L^2 and a_max (`point_share` is the points' share, in [0, 1]), computed in logarithms: the minimiser is
+  unchanged (E is scaled by a positive constant), and a term too small to matter in double precision underflows
+  to zero instead of overflowing the other.
+
+The minimiser is invariant to scaling all weights and to scaling both clouds; so are these statistics, up to
+the exact powers of two of the scaling.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .errors import InvalidInputError, batch_location
+
+FAR_FROM_REFERENCE = 4.0
+"""Moments are taken again about the weighted centroid when the squared distance from the reference point to the
+centroid exceeds this many times the points' mean squared spread: centring then loses at most log10(5) digits."""
+
+
+@dataclass(frozen=True)
+class Moments:
+    """Weighted sums of a batch of problems in the scaled frame x = (p - o) / L of each cloud.
+
+    Weights are b = b_given / max(b_given) for the points; the cross-covariance H, the quantity the rotation
+    maximises tr(R^T H) of, is `point_share` times the centred point cross-covariance plus the direction term.
+    """
+
+    point_weight: np.ndarray  # W = sum b, shape (...)
+    model_origin: np.ndarray  # o0, (..., 3), in the given units
+    measured_origin: np.ndarray  # o, (..., 3)
+    scale: np.ndarray  # L, (...): scaled coordinates are (p - o) / L, each at most 1 in magnitude
+    model_sum: np.ndarray  # sum b x0, (..., 3)
+    measured_sum: np.ndarray  # sum b x, (..., 3)
+    model_square: np.ndarray  # sum b |x0|^2, (...)
+    measured_square: np.ndarray  # sum b |x|^2, (...)
+    cross: np.ndarray  # sum b x0 x^T (model by measured), (..., 3, 3)
+    point_share: np.ndarray  # b_max L^2 / max(b_max L^2, a_max), (...)
+    direction_scale: np.ndarray  # 1 / max(b_max L^2, a_max), (...): a = a_given times this
+    direction_cross: np.ndarray  # sum a n0 n^T, (..., 3, 3)
+    direction_weight: np.ndarray  # sum a (the same scaled weights), (...)
+    features: int  # points plus directions per problem: how many terms each sum adds
+
+    @property
+    def model_centroid(self) -> np.ndarray:
+        return self.model_origin + self.scale[..., None] * self.model_sum / self.point_weight[..., None]
+
+    @property
+    def measured_centroid(self) -> np.ndarray:
+        return self.measured_origin + self.scale[..., None] * self.measured_sum / self.point_weight[..., None]
+
+    @cached_property
+    def centred_cross(self) -> np.ndarray:
+        """point_share sum b (x0 - c0)(x - c)^T: the points' cross-covariance about their weighted centroids."""
+        correction = self.model_sum[..., :, None] * self.measured_sum[..., None, :] / self.point_weight[..., None, None]
+        return self.point_share[..., None, None] * (self.cross - correction)
+
+    @cached_property
+    def cross_covariance(self) -> np.ndarray:
+        """H = point_share sum b (x0 - c0)(x - c)^T + sum a n0 n^T: what the rotation of the joint cost maximises."""
+        return self.centred_cross + self.direction_cross
+
+    @cached_property
+    def cross_magnitude(self) -> np.ndarray:
+        """A bound on sum |term| over the terms of any entry of H: the scale of H's rounding, whatever cancels.
+
+        By Cauchy-Schwarz, sum b |x0_i x_j| <= sqrt(sum b |x0|^2 sum b |x|^2); the centring correction adds
+        |sum b x0| |sum b x| / W, and each unit direction pair at most its weight.
+        """
+        points = np.sqrt(self.model_square) * np.sqrt(self.measured_square)  # the product could underflow
+        correction = np.linalg.norm(self.model_sum, axis=-1) * np.linalg.norm(self.measured_sum, axis=-1)
+        return self.point_share * (points + correction / self.point_weight) + self.direction_weight
+
+    def translation(self, R: np.ndarray) -> np.ndarray:
+        """The least-squares translation for a given rotation: t = c - R c0 (centroids of the points)."""
+        return self.measured_centroid - (R @ self.model_centroid[..., None])[..., 0]
+
+    @classmethod
+    def of(cls, problem) -> "Moments":
+        """The moments of a validated `Problem`; InvalidInputError if a coordinate is not finite."""
+        b = problem.point_weights
+        heaviest = np.argmax(b, axis=-1)[..., None, None]  # the first of the largest weights
+        model_origin = np.take_along_axis(problem.model_points, heaviest, axis=-2)[..., 0, :]
+        measured_origin = np.take_along_axis(problem.measured_points, heaviest, axis=-2)[..., 0, :]
+        moments = cls._about(problem, model_origin, measured_origin, None)
+        far = moments._far_from_reference()
+        if not far.any():
+            return moments
+        # Again about the centroid, with the same scale, for the problems that need it.
+        if far.ndim == 0:
+            return cls._about(problem, moments.model_centroid, moments.measured_centroid, moments.scale)
+        subset = dataclasses.replace(problem, **{f: getattr(problem, f)[far] for f in _PER_PROBLEM})
+        again = cls._about(subset, moments.model_centroid[far], moments.measured_centroid[far], moments.scale[far])
+        merged = {}
+        for name in _ARRAY_FIELDS:
+            value = getattr(moments, name).copy()
+            value[far] = getattr(again, name)
+            merged[name] = value
+        return cls(**merged, features=moments.features)
+
+    @classmethod
+    def _about(cls, problem, model_origin, measured_origin, scale) -> "Moments":
+        batch_shape = problem.batch_shape
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite input is reported below
+            model = problem.model_points - model_origin[..., None, :]
+            measured = problem.measured_points - measured_origin[..., None, :]
+            if scale is None:
+                scale = np.maximum(_extent(model), _extent(measured))
+        if not np.isfinite(scale).all():
+            _raise_non_finite(problem, ~np.isfinite(scale))
+        unit_scale = np.where(scale > 0, scale, 1.0)  # coincident points: nothing to scale
+        model = model / unit_scale[..., None, None]
+        measured = measured / unit_scale[..., None, None]
+        b_max = problem.point_weights.max(axis=-1)
+        b = problem.point_weights / b_max[..., None]
+        # The points' terms are of order b_max L^2, the directions' of order a_max; divide both by the larger.
+        with np.errstate(divide="ignore"):
+            log_points = np.log(b_max) + 2 * np.log(scale)
+            a_max = problem.direction_weights.max(axis=-1, initial=0.0)
+            log_directions = np.log(a_max)
+        log_total = np.maximum(log_points, log_directions)
+        with np.errstate(invalid="ignore"):  # both terms zero (coincident points, no directions): H is zero anyway
+            point_share = np.where(log_total > -np.inf, np.exp(log_points - log_total), 1.0)
+            direction_scale = np.where(a_max > 0, np.exp(log_directions - log_total) / np.where(a_max > 0, a_max, 1), 0)
+        a = problem.direction_weights * direction_scale[..., None]
+        weighted = model * b[..., None]
+        direction_cross = np.swapaxes(problem.model_directions * a[..., None], -1, -2) @ problem.measured_directions
+        return cls(
+            point_weight=b.sum(axis=-1),
+            model_origin=np.asarray(model_origin, dtype=float),
+            measured_origin=np.asarray(measured_origin, dtype=float),
+            scale=np.asarray(scale, dtype=float),
+            model_sum=(np.swapaxes(model, -1, -2) @ b[..., None])[..., 0],
+            measured_sum=(np.swapaxes(measured, -1, -2) @ b[..., None])[..., 0],
+            model_square=np.einsum("...ni,...ni->...", weighted, model),
+            measured_square=np.einsum("...ni,...ni,...n->...", measured, measured, b),
+            cross=np.swapaxes(weighted, -1, -2) @ measured,
+            point_share=np.asarray(point_share, dtype=float),
+            direction_scale=np.asarray(direction_scale, dtype=float),
+            direction_cross=direction_cross.reshape((*batch_shape, 3, 3)),
+            direction_weight=a.sum(axis=-1),
+            features=problem.model_points.shape[-2] + problem.model_directions.shape[-2],
+        )
+
+    def _far_from_reference(self) -> np.ndarray:
+        centroid = np.einsum("...i,...i->...", self.model_sum, self.model_sum) / self.point_weight**2
+        spread = self.model_square / self.point_weight - centroid
+        measured = np.einsum("...i,...i->...", self.measured_sum, self.measured_sum) / self.point_weight**2
+        measured_spread = self.measured_square / self.point_weight - measured
+        return (centroid > FAR_FROM_REFERENCE * spread) | (measured > FAR_FROM_REFERENCE * measured_spread)
+
+
+def _extent(points: np.ndarray) -> np.ndarray:
+    """max |coordinate| per problem; NaN if any coordinate is NaN."""
+    if points.shape[-2] == 0:
+        return np.zeros(points.shape[:-2])
+    return np.max(np.abs(points), axis=(-2, -1))
+
+
+def _raise_non_finite(problem, bad: np.ndarray) -> None:
+    for name in ("model_points", "measured_points"):
+        array = getattr(problem, name)
+        finite = np.isfinite(array).reshape((*problem.batch_shape, -1)).all(axis=-1)
+        if not finite.all():
+            raise InvalidInputError(
+                f"{batch_location(~finite, problem.batch_shape)}{name} contain NaN or infinite values"
+            )
+    raise InvalidInputError(
+        f"{batch_location(bad, problem.batch_shape)}the coordinates are too large: their differences overflow "
+        f"double precision (the supported range is |coordinate| <= {np.finfo(float).max / 2:.3g})"
+    )
+
+
+_PER_PROBLEM = ("model_points", "measured_points", "model_directions", "measured_directions", "point_weights",
+                "direction_weights")  # fmt: skip
+_ARRAY_FIELDS = tuple(f.name for f in dataclasses.fields(Moments) if f.name != "features")
