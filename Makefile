@@ -27,6 +27,7 @@ lint: setup
 
 test: setup lint
 	$(BIN)/python -m pytest
+	bash scripts/test-example-plugin.sh
 
 check: setup
 	$(BIN)/rigidbench check

@@ -1,19 +1,27 @@
-"""The conformance kit: small named invariants that every registered estimator must satisfy.
+"""The conformance kit: small named invariants that every registered estimator must satisfy (docs/design.md, Sec. 10).
 
 Each `check_*` takes an `Estimator` and raises AssertionError (with a message saying what broke) when the
 invariant fails. Checks that depend on a declared capability run only on estimators that declare it; see
-`applicable_checks`. `run_checks` runs them all and reports pass/fail per check; the test suite
-parametrizes over (estimator, check) so `pytest -k check_name` selects one invariant everywhere.
+`applicable_checks`. `run_checks` runs them all and reports pass/fail per check (`rigidbench check`). In a test
+suite, `parametrize_with_checks` makes one test per (estimator, check), so `pytest -k check_name` selects one
+invariant everywhere:
+
+    from estimators.checks import parametrize_with_checks
+
+    @parametrize_with_checks(["dq", MyEstimator()])
+    def test_conformance(estimator, check):
+        check(estimator)
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .errors import DegenerateInputError, InvalidInputError
+from .errors import DegenerateInputError, InvalidInputError, PluginUnavailableError
 from .geometry import apply, cost, random_rotations, rotation_error
-from .registry import Estimator
+from .registry import Estimator, as_estimator, get, unavailable
 
 Check = Callable[[Estimator], None]
 
@@ -66,6 +74,50 @@ def run_checks(estimator: Estimator) -> list[CheckResult]:
         else:
             results.append(CheckResult(check.__name__, True))
     return results
+
+
+def parametrize_with_checks(estimators: Iterable[Any]):
+    """A `pytest.mark.parametrize("estimator, check", ...)` decorator: one test per estimator and applicable check.
+
+    Each item is a registered name (str) or an estimator object: an `Estimator`, or anything the registry accepts
+    (a class with `estimate`, an instance, a plain function with `reference` and a summary), wrapped under its
+    class or function name. The test receives the `Estimator` and a check; ids read `dq-check_proper_rotation`.
+    An item whose optional library is missing (`PluginUnavailableError`, or a name `estimators.unavailable()`
+    lists) becomes one skipped test saying why; an unknown name is a KeyError listing the registered ones.
+    """
+    import pytest  # only test suites need pytest; the estimators import without it
+
+    parameters = []
+    for item in estimators:
+        name = item if isinstance(item, str) else item.name if isinstance(item, Estimator) else _object_name(item)
+        try:
+            estimator = _checked_estimator(item, name)
+        except PluginUnavailableError as error:
+            skip = pytest.mark.skip(reason=f"estimator {name!r} is not available: {error}")
+            parameters.append(pytest.param(None, None, id=f"{name}-unavailable", marks=skip))
+            continue
+        parameters += [
+            pytest.param(estimator, check, id=f"{estimator.name}-{check.__name__}")
+            for check in applicable_checks(estimator)
+        ]
+    return pytest.mark.parametrize("estimator, check", parameters)
+
+
+def _object_name(item: Any) -> str:
+    """The class or function name of an estimator object (the class's for an instance)."""
+    return getattr(item, "__name__", None) or type(item).__name__
+
+
+def _checked_estimator(item: Any, name: str) -> Estimator:
+    """The `Estimator` an item of `parametrize_with_checks` stands for."""
+    if isinstance(item, Estimator):
+        return item
+    if isinstance(item, str):
+        reason = unavailable().get(item)
+        if reason is not None:
+            raise PluginUnavailableError(reason)
+        return get(item)
+    return as_estimator(item, name, origin="parametrize_with_checks")
 
 
 # --- scenes ---------------------------------------------------------------------------------------------

@@ -2,11 +2,11 @@
 
 The paper's position quaternion is p = (1/2) [p; 0] (eq. 26), so its point terms measure |p - p~|^2 / 4.
 To minimise the suite's one cost E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 the point weights are
-beta = 4 b and the direction weights alpha = a (docs/design.md). Points enter through their weighted sums in the
-scaled frame of `Moments` (about a reference point of each cloud, divided by the problem's extent, weights
-divided by the largest): a change of origin and units under which the minimiser of E is unchanged, and which
-keeps every sum accurate whatever the coordinates and weights. The point terms carry the factor `point_share`
-of that frame; Steps 1-4 are otherwise the paper's.
+beta = 4 b and the direction weights alpha = a (docs/design.md, Sec. 5). Points enter through their weighted
+sums in the scaled frame of `Moments` (about a reference point of each cloud, divided by the problem's extent,
+weights divided by the largest; docs/design.md, Sec. 8): a change of origin and units under which the minimiser
+of E is unchanged, and which keeps every sum accurate whatever the coordinates and weights. The point terms
+carry the factor `point_share` of that frame; Steps 1-4 are otherwise the paper's.
 
 Eliminating s (eq. 45) leaves A = 2 L(H) + c I, where L is the bilinear map of `dualquat.product_sum` and H the
 centred cross-covariance of points (weights b) and directions (weights a): the same eigenvector as Horn's N.

@@ -1,4 +1,4 @@
-"""Shared geometry: homogeneous transforms, the one cost E, and the error metrics of DESIGN.md."""
+"""Shared geometry: homogeneous transforms, the one cost E and the error metrics (docs/design.md, Secs. 2, 3, 6)."""
 
 import numpy as np
 
@@ -40,7 +40,7 @@ def cost(
     point_weights: np.ndarray | None = None,
     direction_weights: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The one cost E(R, t) = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 (DESIGN.md), shape (...)."""
+    """The one cost E(R, t) = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 (docs/design.md, Sec. 3), shape (...)."""
     residual = apply(T, np.asarray(model_points, dtype=float)) - measured_points
     b = 1.0 if point_weights is None else np.asarray(point_weights, dtype=float)
     total = np.sum(b * np.sum(residual**2, axis=-1), axis=-1)
@@ -73,3 +73,24 @@ def random_rotations(rng: np.random.Generator, shape: tuple[int, ...] = ()) -> n
     """Rotations uniformly distributed on SO(3) (normalised Gaussian quaternions)."""
     q = rng.standard_normal((*shape, 4))
     return rotation_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
+
+
+def rotation_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> np.ndarray:
+    """`rotation_error` in degrees."""
+    return np.degrees(rotation_error(R_est, R_true))
+
+
+def pose_errors(T_est: np.ndarray, T_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation error in degrees, translation error in the data's units) of transforms (..., 4, 4)."""
+    T_est, T_true = np.asarray(T_est, dtype=float), np.asarray(T_true, dtype=float)
+    return rotation_error_deg(T_est[..., :3, :3], T_true[..., :3, :3]), translation_error(
+        T_est[..., :3, 3], T_true[..., :3, 3]
+    )
+
+
+def nearest_rigid(T: np.ndarray) -> np.ndarray:
+    """T with its rotation block replaced by the nearest rotation (SVD): stored ground truths are orthonormal only to
+    the precision they were written with (7e-5 for the 3DMatch demo's gt.npy), and kiss-icp's Sophus aborts the
+    process on a rotation that far from orthogonal."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    return homogeneous(U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt, T[:3, 3])

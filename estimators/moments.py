@@ -1,4 +1,4 @@
-"""The scale-free sufficient statistics that every built-in estimator solves from (docs/design.md, Performance).
+"""The scale-free sufficient statistics that every built-in estimator solves from (docs/design.md, Sec. 8).
 
 With point weights b and direction weights a, the cost E = sum a |R n0 - n|^2 + sum b |R p0 + t - p|^2 depends on
 the points through their weighted centroids and the cross-covariance of the centred points, and on the

@@ -2,7 +2,7 @@
 
 Whatever is registered (a plain function, a class, a factory or an instance) is wrapped in an `Estimator`,
 whose `estimate` validates the inputs, rejects degenerate problems and then calls the solver, so the
-contract in DESIGN.md holds for every estimator, built-in or plugin.
+contract of docs/design.md, Sec. 7 holds for every estimator, built-in or plugin (plugins: Sec. 9).
 """
 
 import dataclasses
@@ -245,3 +245,11 @@ def unavailable() -> dict[str, str]:
 def get(name: str) -> Estimator:
     """The estimator registered as `name`; an unknown name raises KeyError listing the available ones."""
     return REGISTRY.get(name)
+
+
+BUILT_IN_PACKAGE = __name__.rsplit(".", 1)[0]
+
+
+def builtin_names() -> list[str]:
+    """The sorted names of the estimators this package registers itself (not its peers, not plugins)."""
+    return sorted(n for n in names() if REGISTRY.get(n).origin.startswith(f"{BUILT_IN_PACKAGE}."))

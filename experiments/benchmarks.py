@@ -10,7 +10,26 @@ from pathlib import Path
 
 import pandas as pd
 
-BUILT_INS = ("arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion")
+from estimators.registry import builtin_names
+
+from .markdown import table as markdown_table
+
+BUILT_INS = tuple(builtin_names())
+
+
+class Subject:
+    """What the benchmarks beside the estimators time: the names tests/benchmarks records and the report reads."""
+
+    OPEN3D = "open3d"
+    OPEN3D_CONVERSION = "open3d + conversion"
+    SCIPY = "scipy align_vectors"
+    NUMPY_SVD = "plain numpy SVD"
+    MATMUL = "A.T @ B"
+    BATCHED_MATMUL = "batched A.T @ B"
+    OPEN3D_PER_PROBLEM = "open3d, one call per problem"
+    OPEN3D_CONVERSION_PER_PROBLEM = "open3d + conversion, one call per problem"
+
+
 NOISE_BAND = 0.30
 """bench-compare flags a benchmark whose time relative to its run's reference grew by more than this."""
 
@@ -50,36 +69,34 @@ class Target:
 TARGETS = [
     Target("batch of 10,000 at N = 30: at most 1 us per problem", "batch", 30, None, 1e-6),
     Target(
-        "batch of 10,000 at N = 30: at most 8x the batched cross-covariance matmul", "batch", 30, "batched A.T @ B", 8.0
+        "batch of 10,000 at N = 30: at most 8x the batched cross-covariance matmul",
+        "batch",
+        30,
+        Subject.BATCHED_MATMUL,
+        8.0,
     ),
     Target(
         "batch of 10,000 at N = 30: at least 4x faster than open3d called per problem",
         "batch",
         30,
-        "open3d, one call per problem",
+        Subject.OPEN3D_PER_PROBLEM,
         0.25,
     ),
-    Target("single problem at N = 30: at most half a plain numpy SVD fit", "single", 30, "plain numpy SVD", 0.5),
+    Target("single problem at N = 30: at most half a plain numpy SVD fit", "single", 30, Subject.NUMPY_SVD, 0.5),
     Target(
         "single problem at N = 100,000: at least 2x faster than open3d with the numpy conversion",
         "single",
         100_000,
-        "open3d + conversion",
+        Subject.OPEN3D_CONVERSION,
         0.5,
     ),
-    Target("single problem at N = 100,000: not slower than open3d's fit alone", "single", 100_000, "open3d", 1.0),
-    Target("single problem at N = 1,000,000: at most 2x one A.T @ B", "single", 1_000_000, "A.T @ B", 2.0),
+    Target("single problem at N = 100,000: not slower than open3d's fit alone", "single", 100_000, Subject.OPEN3D, 1.0),
+    Target("single problem at N = 1,000,000: at most 2x one A.T @ B", "single", 1_000_000, Subject.MATMUL, 2.0),
 ]
 
 
 def _microseconds(seconds: float) -> str:
     return "-" if pd.isna(seconds) else f"{seconds * 1e6:,.2f}" if seconds < 1e-4 else f"{seconds * 1e6:,.0f}"
-
-
-def _table(frame: pd.DataFrame) -> str:
-    lines = ["| " + " | ".join(frame.columns) + " |", "| " + " | ".join("---" for _ in frame.columns) + " |"]
-    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
-    return "\n".join(lines)
 
 
 def times_table(frame: pd.DataFrame, scenario: str) -> str:
@@ -91,7 +108,7 @@ def times_table(frame: pd.DataFrame, scenario: str) -> str:
     table = pd.DataFrame({"subject": [f"`{s}`" if s in BUILT_INS else s for s in pivot.index]})
     for n in pivot.columns:
         table[f"N = {n:,}"] = [_microseconds(v) for v in pivot[n]]
-    return _table(table)
+    return markdown_table(table)
 
 
 def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
@@ -110,7 +127,7 @@ def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
             shown = f"{value * 1e6:.2f} us" if target.reference is None else f"{value:.2f}x"
             cells.append(f"{shown} {'met' if ok else f'missed ({value / target.bound:.2f}x over)'}")
         rows.append(cells)
-    return _table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in BUILT_INS)])), met, checked
+    return markdown_table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in BUILT_INS)])), met, checked
 
 
 WHY = """\
@@ -183,7 +200,7 @@ def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None
 
 def _normalised(frame: pd.DataFrame) -> pd.Series:
     """Each benchmark's time over its run's reference of the same scenario and size."""
-    reference = {"single": "A.T @ B", "batch": "batched A.T @ B"}
+    reference = {"single": Subject.MATMUL, "batch": Subject.BATCHED_MATMUL}
     values = {}
     for row in frame.itertuples():
         values[row.name] = row.per_problem_s / _time(frame, row.scenario, row.n, reference[row.scenario])
@@ -204,3 +221,24 @@ def compare(baseline: Path, current: Path, band: float = NOISE_BAND) -> tuple[li
     missing = sorted(set(old.index) ^ set(new.index))
     lines += [f"{'only in one run':<10}          {name}" for name in missing]
     return lines, regressions
+
+
+def summary_rows(path: Path) -> list[list[str]]:
+    """Rows of the report's "which estimator when" table that the benchmarks support, if they were run."""
+    if not Path(path).is_file():
+        return []
+    frame, _ = load(path)
+    rows = []
+    batch = frame[(frame.scenario == "batch") & (frame.n == 30) & frame.subject.isin(BUILT_INS)]
+    open3d = frame[(frame.scenario == "batch") & (frame.n == 30) & (frame.subject == Subject.OPEN3D_PER_PROBLEM)]
+    if len(batch):
+        fastest = batch.sort_values("per_problem_s").iloc[0]
+        against = f", against {open3d.per_problem_s.iloc[0] * 1e6:.2f} us for open3d per call" if len(open3d) else ""
+        rows.append(["many small problems (RANSAC, Monte Carlo)", f"`{fastest.subject}`, batched",
+                     f"{fastest.per_problem_s * 1e6:.2f} us per problem at N = 30{against}"])  # fmt: skip
+    large = frame[(frame.scenario == "single") & (frame.n == 1_000_000) & frame.subject.isin(BUILT_INS)]
+    if len(large):
+        rows.append(["one large cloud (an ICP step)", "any built-in",
+                     f"{large.per_problem_s.min() * 1e3:.1f}-{large.per_problem_s.max() * 1e3:.1f} ms at 1,000,000 "
+                     "points; the sums dominate"])  # fmt: skip
+    return rows

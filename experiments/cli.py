@@ -69,7 +69,9 @@ def _diff(args: argparse.Namespace) -> int:
     from . import config, results
 
     try:
-        drifts = results.diff_results(args.expected, args.actual, config.all_configs(args.configs))
+        experiments = (results.recorded_experiments(args.expected) if args.configs_from_results
+                       else config.all_configs(args.configs))  # fmt: skip
+        drifts = results.diff_results(args.expected, args.actual, experiments)
     except (results.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
@@ -80,6 +82,14 @@ def _diff(args: argparse.Namespace) -> int:
         print(f"\n{len(failures)} cell(s) drifted beyond tolerance", file=sys.stderr)
         return 1
     print(f"results agree ({len(drifts)} loose timing difference(s) noted)" if drifts else "results agree")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    for path in write_report(args.results, args.out.parent, args.configs, out=args.out):
+        print(f"wrote {path}")
     return 0
 
 
@@ -94,16 +104,17 @@ def _bench_report(args: argparse.Namespace) -> int:
 def _bench_compare(args: argparse.Namespace) -> int:
     from . import benchmarks
 
-    lines, regressions = benchmarks.compare(args.baseline, args.current, args.band)
+    band = benchmarks.NOISE_BAND if args.band is None else args.band
+    lines, regressions = benchmarks.compare(args.baseline, args.current, band)
     print("\n".join(lines))
     if regressions:
         print(
-            f"\n{len(regressions)} benchmark(s) slower than the baseline by more than {args.band:.0%}, "
+            f"\n{len(regressions)} benchmark(s) slower than the baseline by more than {band:.0%}, "
             "relative to the cross-covariance matmul of their own run",
             file=sys.stderr,
         )
         return 1
-    print(f"\nno regression beyond the {args.band:.0%} noise band")
+    print(f"\nno regression beyond the {band:.0%} noise band")
     return 0
 
 
@@ -118,8 +129,7 @@ def parser() -> argparse.ArgumentParser:
     check.add_argument("names", nargs="*", metavar="NAME", help="registered estimator names")
     check.set_defaults(run=_check)
 
-    from .config import CONFIG_DIR
-    from .runner import RESULTS_DIR
+    from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 
     run = commands.add_parser("run", help="run one experiment config")
     run.add_argument("config", type=Path, help="an experiments/configs/*.toml file")
@@ -142,21 +152,34 @@ def parser() -> argparse.ArgumentParser:
         default=CONFIG_DIR,
         help="configs declaring the tables and tolerances (default: experiments/configs/)",
     )
+    diff.add_argument(
+        "--configs-from-results",
+        action="store_true",
+        help="compare the experiments whose configs EXPECTED_DIR's provenance records, instead of --configs",
+    )
     diff.set_defaults(run=_diff)
+    report = commands.add_parser("report", help="write the report and its figures from a results folder (no runs)")
+    report.add_argument("--results", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
+    report.add_argument("--out", type=Path, default=PAPER_DIR / "report.md", help="default: paper/report.md")
+    report.add_argument("--configs", type=Path, default=CONFIG_DIR, help="configs whose missing results to list")
+    report.set_defaults(run=_report)
 
-    from .benchmarks import NOISE_BAND
-
-    report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")
-    report.add_argument("json", type=Path)
-    report.add_argument("--out", type=Path, default=RESULTS_DIR / "benchmarks.md")
-    report.add_argument("--summary", type=Path, default=None, help="also write the JSON without raw round times")
-    report.set_defaults(run=_bench_report)
+    bench_report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")
+    bench_report.add_argument("json", type=Path)
+    bench_report.add_argument("--out", type=Path, default=RESULTS_DIR / "benchmarks.md")
+    bench_report.add_argument("--summary", type=Path, default=None, help="also write the JSON without raw round times")
+    bench_report.set_defaults(run=_bench_report)
     compare = commands.add_parser("bench-compare", help="flag benchmarks that regressed against a baseline run")
     compare.add_argument("baseline", type=Path)
     compare.add_argument("current", type=Path)
-    compare.add_argument("--band", type=float, default=NOISE_BAND, help="noise band (default: %(default)s)")
+    compare.add_argument("--band", type=float, default=None, help="noise band (default: benchmarks.NOISE_BAND)")
     compare.set_defaults(run=_bench_compare)
     return top
+
+
+EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experiments", "open3d": "open3d",
+          "kiss_icp": "kiss-icp", "evo": "peers"}  # fmt: skip
+"""The optional dependency (extra) that provides each library a command may import."""
 
 
 def _terminate(number: int, _frame) -> None:
@@ -170,6 +193,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
         return args.run(args)
+    except ModuleNotFoundError as error:
+        extra = EXTRAS.get((error.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",
+              file=sys.stderr)  # fmt: skip
+        return 2
     except KeyError as error:  # unknown estimator: the message lists the available ones
         print(f"rigidbench: {error.args[0]}", file=sys.stderr)
         return 2

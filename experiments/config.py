@@ -16,49 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from .kinds import KINDS, Kind
+from .paths import CONFIG_DIR
+
 SCHEMA_VERSION = 1
-
-_REGISTRATION_RUN = ("pair", "frontend", "estimator")
-TABLES: dict[str, dict[str, tuple[str, ...]]] = {
-    "monte-carlo": {
-        "sd": ("estimator", "n_points", "sd_x", "sd_y", "sd_z", "sd_theta_deg", "pooled_sd_x", "pooled_sd_y",
-               "pooled_sd_z", "pooled_sd_theta_deg"),
-        "agreement": ("estimator", "n_points", "reference", "max_translation_difference",
-                      "max_rotation_difference_deg"),
-    },
-    "timing": {
-        "timing": ("estimator", "n_samples", "n_points", "n_directions", "median_s", "per_problem_batched_s",
-                   "batch_size", "repeats"),
-    },
-    "noise-sweep": {
-        "errors": ("scene", "noise_kind", "n_points", "noise", "estimator", "trials", "failed", "median_rotation_deg",
-                   "p95_rotation_deg", "median_translation", "p95_translation"),
-        "paired": ("scene", "noise_kind", "n_points", "noise", "estimator", "reference", "trials", "same_to_rounding",
-                   "median_rotation_difference_deg", "ci_low_deg", "ci_high_deg", "differs", "equivalent",
-                   "max_estimate_difference_deg"),
-    },
-    "degenerate": {
-        "outcomes": ("case", "closeness", "noise", "estimator", "mode", "regime", "trials", "correct", "optimal",
-                     "reflection", "wrong", "DegenerateInputError", "other error", "median_rotation_deg",
-                     "max_rotation_deg", "median_rms", "other_errors"),
-    },
-    "mixed": {
-        "errors": ("n_points", "n_directions", "direction_weight", "estimator", "features", "trials", "failed",
-                   "median_rotation_deg", "p95_rotation_deg", "median_translation", "p95_translation"),
-        "paired": ("n_points", "n_directions", "direction_weight", "comparison", "metric", "estimator", "other",
-                   "trials", "median_difference", "ci_low", "ci_high", "differs", "median", "other_median"),
-    },
-    "registration": {
-        "runs": (*_REGISTRATION_RUN, "status", "converged", "iterations", "rotation_error_deg", "translation_error",
-                 "success", "ignored", "wall_s"),
-        "history": (*_REGISTRATION_RUN, "iteration", "pairs", "rotation_error_deg", "translation_error"),
-    },
-}  # fmt: skip
-"""The tables each kind of experiment writes (by role) and their columns; a config names their files, their
-identifier columns and their tolerances, and may name no column that is not here."""
-
-KINDS_WITH_FIGURES = ("timing", "noise-sweep", "degenerate", "mixed", "registration")
-"""The kinds that draw a figure (`figures.FIGURES`); a config of another kind may not name one."""
 
 
 def plain_file_name(name: str, suffix: str) -> bool:
@@ -85,189 +46,6 @@ class ConfigError(ValueError):
         error = cls(file, key, "")
         error.args = (f"{file}: [{key}] is not a known key; known keys here: {', '.join(known)}",)
         return error
-
-
-@dataclass(frozen=True)
-class Scene:
-    model: Literal["feeder"] = "feeder"
-    features: Literal["points", "directions", "both"] = "points"
-    # Where points come from: the model's vertices (the paper's protocol) or its surface.
-    points_from: Literal["vertices", "surface"] = "vertices"
-
-
-@dataclass(frozen=True)
-class Motion:
-    axis: tuple[float, float, float] = (3.0, 4.0, 6.0)
-    angle_deg: float = 36.0
-    translation: tuple[float, float, float] = (7.0, 8.0, 13.0)
-
-    def problems(self) -> list[tuple[str, str]]:
-        if all(a == 0 for a in self.axis):
-            return [("axis", "a non-zero rotation axis")]
-        return []
-
-
-@dataclass(frozen=True)
-class Noise:
-    kind: Literal["gaussian"] = "gaussian"
-    sigma: float = 0.5  # standard deviation of each measured coordinate
-
-    def problems(self) -> list[tuple[str, str]]:
-        return [("sigma", "a noise level >= 0")] if self.sigma < 0 else []
-
-
-@dataclass(frozen=True)
-class Trials:
-    point_sets: int = 25
-    noise_draws: int = 20
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if self.point_sets < 1:
-            out.append(("point_sets", "at least 1 point set"))
-        if self.noise_draws < 2:
-            out.append(("noise_draws", "at least 2 noise draws (a standard deviation needs two)"))
-        return out
-
-
-@dataclass(frozen=True)
-class Aggregation:
-    # The standard deviation over the noise draws of one point set, then the mean over the point sets.
-    method: Literal["mean-of-set-sd"] = "mean-of-set-sd"
-    ddof: int = 1  # sample standard deviation
-    pooled: bool = True  # also the standard deviation over all trials, as extra columns
-
-    def problems(self) -> list[tuple[str, str]]:
-        return [("ddof", "0 or 1")] if self.ddof not in (0, 1) else []
-
-
-@dataclass(frozen=True)
-class Timing:
-    repeats: int = 25  # single calls timed per size; the median is reported
-    large_repeats: int = 5  # repeats for sizes of at least `large_from` samples
-    large_from: int = 100_000
-    batch_elements: int = 300_000  # samples per batched call: batch size = min(max_batch, this // n)
-    max_batch: int = 1000
-
-    def problems(self) -> list[tuple[str, str]]:
-        return [(k, "a positive integer") for k, v in dataclasses.asdict(self).items() if v < 1]
-
-
-@dataclass(frozen=True)
-class NoiseStudy:
-    """Isotropic and anisotropic Gaussian noise, as a fraction of the object's size, over scenes and sizes."""
-
-    levels: list[float] = field(default_factory=lambda: [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1])
-    scenes: list[Literal["random-box", "feeder"]] = field(default_factory=lambda: ["random-box", "feeder"])
-    noise_kinds: list[Literal["isotropic", "anisotropic"]] = field(default_factory=lambda: ["isotropic", "anisotropic"])
-    anisotropy: tuple[float, float, float] = (0.5, 1.0, 3.0)  # per-axis multipliers of sigma (measured frame)
-    trials: int = 200  # problems per cell, fewer for large N (points_budget)
-    points_budget: int = 400_000  # trials x N at most this per cell
-    reference: str = "arun-svd"  # the estimator the paired comparisons are against
-    confidence: float = 0.95
-    # Two estimators are equivalent in a cell when the whole confidence interval of their paired difference
-    # lies within this fraction of the reference's median error.
-    equivalence_margin: float = 1e-3
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if not self.levels or any(v < 0 for v in self.levels):
-            out.append(("levels", "a non-empty list of noise levels >= 0"))
-        if min(self.anisotropy) <= 0:
-            out.append(("anisotropy", "positive multipliers"))
-        if self.trials < 2:
-            out.append(("trials", "at least 2 trials (paired statistics need two)"))
-        if not 0 < self.confidence < 1:
-            out.append(("confidence", "a confidence level between 0 and 1"))
-        return out
-
-
-@dataclass(frozen=True)
-class DegenerateStudy:
-    """Point sets at and near the degenerate limits, with and without noise (noise as a fraction of size)."""
-
-    cases: list[
-        Literal["planar", "collinear", "nearly-collinear", "nearly-coincident", "cloudcompare-236", "cloudcompare-498"]
-    ] = field(default_factory=lambda: ["planar", "collinear", "nearly-collinear", "nearly-coincident",
-                                       "cloudcompare-236", "cloudcompare-498"])  # fmt: skip
-    closeness: list[float] = field(default_factory=lambda: [1e-1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12])
-    noise_levels: list[float] = field(default_factory=lambda: [0.0, 1e-3])
-    n_points: int = 10
-    trials: int = 50
-    correct_rotation_deg: float = 1e-4  # noise-free: correct when the rotation error is below this
-    optimal_cost_rtol: float = 1e-6  # noisy: correct when the cost is this close to the best estimator's
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if any(not 0 < c < 1 for c in self.closeness):
-            out.append(("closeness", "distances to the degenerate limit between 0 and 1"))
-        if self.n_points < 4:
-            out.append(("n_points", "at least 4 points"))
-        if any(v < 0 for v in self.noise_levels):
-            out.append(("noise_levels", "noise levels >= 0"))
-        return out
-
-
-@dataclass(frozen=True)
-class MixedStudy:
-    """Feeder vertices plus unit directions (face normals and edge directions), with direction noise."""
-
-    direction_counts: list[int] = field(default_factory=lambda: [3, 6, 12])
-    direction_sigma: float = 0.005  # per component of a unit direction, before renormalising
-    direction_weights: list[float] = field(default_factory=lambda: [0.01, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5])
-    trials: int = 200
-    confidence: float = 0.95
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if any(m < 1 for m in self.direction_counts):
-            out.append(("direction_counts", "positive direction counts"))
-        if self.direction_sigma < 0:
-            out.append(("direction_sigma", "a noise level >= 0"))
-        if any(w <= 0 for w in self.direction_weights):
-            out.append(("direction_weights", "positive weights"))
-        if self.trials < 2:
-            out.append(("trials", "at least 2 trials"))
-        return out
-
-    @staticmethod
-    def likelihood_weight(point_sigma: float, direction_sigma: float) -> float:
-        """a / b = sigma_p^2 / sigma_d^2: the weight that makes E the negative log-likelihood."""
-        return point_sigma**2 / direction_sigma**2
-
-
-@dataclass(frozen=True)
-class RegistrationStudy:
-    """Every estimator inside every ICP front-end on scan pairs, from a perturbed or a global start."""
-
-    dataset: Literal["stanford-bunny", "small-gicp", "3dmatch-demo", "synthetic"] = "synthetic"
-    pairs: list[str] = field(default_factory=list)  # bunny pairs as "target<-source"
-    frontends: list[Literal["kdtree", "kdtree+normals", "open3d", "open3d+global", "kiss-icp"]] = field(
-        default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp"]
-    )
-    kiss_icp_own: bool = True  # also kiss-icp's own registration, as a peer
-    start: Literal["perturbed", "identity"] = "perturbed"
-    perturbation_deg: float = 10.0  # about a random axis through the source centroid
-    perturbation: float = 0.01  # translation in a random direction, in the data's units
-    max_iterations: int = 200
-    tolerance: float = 1e-5
-    voxel: float = 0.0  # source downsampling (kdtree, open3d) and kiss-icp's voxel; 0: each front-end's default
-    gate: float = 0.0  # initial pair gate of kdtree and open3d; 0: a quarter of the target's extent
-    feature_voxel: float = 0.0  # FPFH voxel for open3d+global; 0: 2% of the extent
-    success_rotation_deg: float = 1.0
-    success_translation: float = 0.002
-    history_pair: str = ""  # the pair whose per-iteration errors are kept (default: the first)
-    synthetic_points: int = 20000  # synthetic: surface samples per view
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if self.dataset == "stanford-bunny" and not self.pairs:
-            out.append(("pairs", "at least one bunny pair such as 'bun000<-bun045'"))
-        if any("<-" not in pair for pair in self.pairs):
-            out.append(("pairs", "pairs written 'target<-source'"))
-        if self.max_iterations < 1 or self.success_rotation_deg <= 0 or self.success_translation <= 0:
-            out.append(("max_iterations", "positive iteration counts and success thresholds"))
-        return out
 
 
 @dataclass(frozen=True)
@@ -361,44 +139,38 @@ class Output:
 
 @dataclass(frozen=True)
 class Experiment:
+    """One experiment: the keys every config has, and its kind's own `settings` (`kinds.Kind.settings`)."""
+
     name: str
-    kind: Literal["monte-carlo", "timing", "noise-sweep", "degenerate", "mixed", "registration"]
+    kind: str
     description: str
-    outputs: dict[str, Output]  # keyed by the table's role in its kind (TABLES)
+    outputs: dict[str, Output]  # keyed by the table's role in its kind (`kinds.Kind.tables`)
+    settings: Any
     schema_version: int = SCHEMA_VERSION
     seed: int = 0
     estimators: list[str] | Literal["all"] = "all"
-    scene: Scene = Scene()
-    motion: Motion = Motion()
-    noise: Noise = Noise()
-    sizes: list[int] = field(default_factory=list)  # points per problem (monte-carlo) or samples (timing)
-    trials: Trials = Trials()
-    aggregation: Aggregation = Aggregation()
-    timing: Timing = Timing()
-    noise_study: NoiseStudy = NoiseStudy()
-    degenerate_study: DegenerateStudy = DegenerateStudy()
-    mixed_study: MixedStudy = MixedStudy()
-    registration: RegistrationStudy = RegistrationStudy()
-    figure: str = ""  # file name of the figure in the results folder, if the experiment draws one
+    figure: str = ""  # file name of the figure in the report folder, if the kind draws one
+
+    @property
+    def kind_spec(self) -> Kind:
+        return KINDS[self.kind]
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
         if self.schema_version != SCHEMA_VERSION:
             out.append(("schema_version", f"schema version {SCHEMA_VERSION}"))
-        if self.kind not in ("degenerate", "registration") and (not self.sizes or any(n < 1 for n in self.sizes)):
-            out.append(("sizes", "a non-empty list of positive sizes"))
         if self.seed < 0:
             out.append(("seed", "a non-negative integer seed"))
         if self.figure and not plain_file_name(self.figure, ".svg"):
-            out.append(("figure", "a plain .svg file name (no folder, not hidden): it is written inside --out"))
-        if self.figure and self.kind not in KINDS_WITH_FIGURES:
+            out.append(("figure", "a plain .svg file name (no folder, not hidden): it goes into the report folder"))
+        if self.figure and not self.kind_spec.draws_figure:
             out.append(("figure", f"no figure: a {self.kind} experiment draws none (leave the key out)"))
         if isinstance(self.estimators, list):
             if not self.estimators:
                 out.append(("estimators", 'at least one estimator name, or "all"'))
             elif duplicated := sorted({n for n in self.estimators if self.estimators.count(n) > 1}):
                 out.append(("estimators", f"each estimator once; listed more than once: {', '.join(duplicated)}"))
-        tables = TABLES[self.kind]
+        tables = self.kind_spec.tables
         if set(self.outputs) != set(tables):
             roles = ", ".join(f"[outputs.{r}]" for r in tables)
             out.append(("outputs", f"exactly the tables {roles} for a {self.kind} experiment"))
@@ -406,27 +178,56 @@ class Experiment:
             if unknown := sorted(output.columns_named() - set(tables.get(role, output.columns_named()))):
                 out.append((f"outputs.{role}", f"columns of the {role} table ({', '.join(tables[role])}); "
                                                f"no such column: {', '.join(unknown)}"))  # fmt: skip
-        files = [o.file for o in self.outputs.values()] + ([self.figure] if self.figure else [])
+        files = [o.file for o in self.outputs.values()]
         if shared := sorted({f for f in files if files.count(f) > 1}):
-            out.append(("outputs", f"one file per table and figure; {', '.join(shared)} is named twice"))
-        from_vertices = self.kind in ("monte-carlo", "mixed") and self.scene.points_from == "vertices"
-        if from_vertices and max(self.sizes, default=0) > 32:
-            out.append(("sizes", "at most 32 points when drawing from the Feeder's 32 vertices"))
-        if self.kind == "monte-carlo" and self.scene.features != "points":
-            out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
+            out.append(("outputs", f"one file per table; {', '.join(shared)} is named twice"))
         return out
 
     def output(self, file: str) -> Output:
         return next(o for o in self.outputs.values() if o.file == file)
 
     def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The effective config as a flat table, as in the TOML file: `build_experiment` reads it back."""
+        common = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "settings"}
+        return dataclasses.asdict(_Flat(**common)) | dataclasses.asdict(self.settings)  # type: ignore[arg-type]
 
     @property
     def digest(self) -> str:
-        """sha256 of the effective config: equal digests mean equal experiments."""
+        """sha256 of the effective config: equal digests mean equal experiments. Only this kind's settings count."""
         canonical = json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class _Flat:
+    """Experiment's common keys, for `as_dict` (dataclasses.asdict recurses into the outputs)."""
+
+    name: str
+    kind: str
+    description: str
+    outputs: dict[str, Output]
+    schema_version: int
+    seed: int
+    estimators: list[str] | str
+    figure: str
+
+
+_COMMON = [f.name for f in dataclasses.fields(Experiment) if f.name != "settings"]
+
+
+def build_experiment(data: dict[str, Any], file: Path | str) -> Experiment:
+    """An Experiment from a flat TOML table: the common keys, then the kind's own settings from the rest."""
+    if "kind" not in data:
+        raise ConfigError(file, "kind", f"a value (one of {', '.join(map(repr, KINDS))}); the key is required")
+    if data["kind"] not in KINDS:
+        raise ConfigError(file, "kind", "one of " + ", ".join(map(repr, KINDS)), data["kind"])
+    settings_type = KINDS[data["kind"]].settings
+    own = {f.name for f in dataclasses.fields(settings_type)}
+    for key in data:
+        if key not in own and key not in _COMMON:
+            raise ConfigError.unknown_key(file, key, sorted([*_COMMON, *own]))
+    settings = build(settings_type, {k: v for k, v in data.items() if k in own}, file)
+    return build(Experiment, {k: v for k, v in data.items() if k in _COMMON} | {"settings": settings}, file)
 
 
 def _describe(hint: Any) -> str:
@@ -447,6 +248,8 @@ def _describe(hint: Any) -> str:
 
 
 def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
+    if hint is Any:  # already built (an experiment's settings)
+        return value
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     fail = ConfigError(file, key, _describe(hint), value)
     if origin in (types.UnionType, typing.Union):
@@ -521,7 +324,7 @@ def load(path: Path | str, overrides: dict[str, Any] | None = None) -> Experimen
         raise ConfigError(path, "", f"a readable config file ({error})") from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(path, "", f"valid TOML ({error})") from None
-    experiment = build(Experiment, _merged(data, overrides or {}), path)
+    experiment = build_experiment(_merged(data, overrides or {}), path)
     if experiment.name != path.stem:
         raise ConfigError(path, "name", f"the file's own name {path.stem!r}", experiment.name)
     return experiment
@@ -533,9 +336,6 @@ def _merged(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
         both_tables = isinstance(value, dict) and isinstance(merged.get(key), dict)
         merged[key] = _merged(merged[key], value) if both_tables else value
     return merged
-
-
-CONFIG_DIR = Path(__file__).parent / "configs"
 
 
 def all_configs(directory: Path = CONFIG_DIR) -> list[Experiment]:

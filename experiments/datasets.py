@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from estimators.geometry import homogeneous
+from estimators.geometry import homogeneous, nearest_rigid
 
 from .scans import read_scan
 
@@ -34,14 +34,6 @@ def data_dir(explicit: Path | str | None = None) -> Path:
     if os.environ.get(ENVIRONMENT_VARIABLE):
         return Path(os.environ[ENVIRONMENT_VARIABLE])
     return BESIDE_THE_PROJECT
-
-
-def nearest_rigid(T: np.ndarray) -> np.ndarray:
-    """T with its rotation block replaced by the nearest rotation (SVD): stored ground truths are orthonormal
-    only to the precision they were written with (7e-5 for the 3DMatch demo's gt.npy), and kiss-icp's Sophus
-    aborts the process on a rotation that far from orthogonal."""
-    U, _, Vt = np.linalg.svd(T[:3, :3])
-    return homogeneous(U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt, T[:3, 3])
 
 
 @dataclass(frozen=True)

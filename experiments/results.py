@@ -15,7 +15,7 @@ from typing import Any
 
 import pandas as pd
 
-from .config import Experiment, Output
+from .config import Experiment, Output, build_experiment
 
 PACKAGES = ("rigidbench", "numpy", "scipy", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,7 +138,7 @@ def check_provenance(folder: Path, experiment: Experiment) -> None:
             f"compared against (config sha256 {config_sha256[:12]}... against {experiment.digest[:12]}...); "
             f"regenerate them with `rigidbench run`"
         )
-    for name in [o.file for o in experiment.outputs.values()] + ([experiment.figure] if experiment.figure else []):
+    for name in [o.file for o in experiment.outputs.values()]:
         file = folder / name
         if not file.is_file():
             raise MissingResultError(f"{file} is missing: regenerate it with `rigidbench run`")
@@ -213,6 +213,19 @@ def diff_table(expected_path: Path, actual_path: Path, output: Output) -> list[D
             text = tolerance.describe() if numeric else "exact"
             drifts.append(Drift(file, label(key, line), column, e, a, text, loose=numeric and tolerance.loose))
     return drifts
+
+
+def recorded_experiments(folder: Path) -> list[Experiment]:
+    """The experiments whose result sets `folder` holds, from the effective configs their provenance records."""
+    if not Path(folder).is_dir():
+        raise UncomparableError(f"{folder} is not a results folder (it does not exist or is not a folder)")
+    experiments = []
+    for path in sorted(Path(folder).glob("*.provenance.json")):
+        try:
+            experiments.append(build_experiment(json.loads(path.read_text())["config"], path))
+        except (OSError, ValueError, KeyError) as error:
+            raise UncomparableError(f"{path} is not a readable provenance record ({error})") from None
+    return experiments
 
 
 def diff_results(expected_dir: Path, actual_dir: Path, experiments: list[Experiment]) -> list[Drift]:

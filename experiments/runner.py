@@ -1,30 +1,18 @@
-"""Run experiments from their configs and write results; `reproduce` runs them all and writes the report."""
+"""Run experiments from their configs, cell by cell, and publish each as one result set; `reproduce` runs them all,
+then writes the report from the result files."""
 
-from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
+from tqdm import tqdm
 
 import estimators
 
-from . import degenerate, figures, mixed, montecarlo, noise, registration, report, timing
-from .config import CONFIG_DIR, ConfigError, Experiment, all_configs
+from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
+from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 from .results import csv_text, result_set
 from .resultset import check_writable_folder, publish
-
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS_DIR = ROOT / "results"
-PAPER_DIR = ROOT / "paper"
-
-KINDS: dict[str, Callable[..., dict[str, pd.DataFrame]]] = {
-    "monte-carlo": montecarlo.run,
-    "timing": timing.run,
-    "noise-sweep": noise.run,
-    "degenerate": degenerate.run,
-    "mixed": mixed.run,
-    "registration": registration.run,
-}
 
 
 def estimator_names(experiment: Experiment) -> list[str]:
@@ -39,21 +27,33 @@ def estimator_names(experiment: Experiment) -> list[str]:
     return list(experiment.estimators)
 
 
+def tables(experiment: Experiment, names: list[str], data_dir: Path | None = None) -> dict[str, pd.DataFrame]:
+    """Every cell of the experiment, combined into its tables in the cells' own order (never the order they
+    finish in), each with exactly the columns its kind declares."""
+    kind = experiment.kind_spec
+    module = kind.run_module()
+    keys = module.cells(experiment, names)
+    rows: dict[str, list[dict]] = {role: [] for role in kind.tables}
+    bar = tqdm(keys, desc=experiment.name, unit="cell", leave=False, dynamic_ncols=True, disable=None)
+    for key in bar:
+        for role, part in module.run_cell(experiment, names, key, data_dir).items():
+            for row in part:
+                if set(row) != set(kind.tables[role]):
+                    raise RuntimeError(f"a {kind.name} cell {key} wrote {role} columns {sorted(row)}; the kind "
+                                       f"declares {sorted(kind.tables[role])}")  # fmt: skip
+            rows[role] += part
+    return {role: pd.DataFrame(rows[role], columns=list(columns)) for role, columns in kind.tables.items()}
+
+
 def run(experiment: Experiment, out_dir: Path = RESULTS_DIR, data_dir: Path | None = None) -> list[Path]:
-    """Run one experiment; publish its tables, its figure and its provenance into `out_dir` as one set.
+    """Run one experiment; publish its tables and provenance into `out_dir` as one set.
 
     Registration experiments read scans from `data_dir` (see `datasets.data_dir`) and raise MissingDataError,
     naming what is missing and where to get it, when they are not there.
     """
     check_writable_folder(out_dir)
-    names = estimator_names(experiment)
-    if experiment.kind == "registration":
-        tables = registration.run(experiment, names, data_dir)
-    else:
-        tables = KINDS[experiment.kind](experiment, names)
-    files = {experiment.outputs[role].file: csv_text(table) for role, table in tables.items()}
-    if experiment.figure:
-        files[experiment.figure] = figures.svg_text(figures.FIGURES[experiment.kind](tables))
+    results = tables(experiment, estimator_names(experiment), data_dir)
+    files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
     return publish(out_dir, result_set(experiment, files))
 
 
@@ -62,21 +62,23 @@ def reproduce(
     paper_dir: Path | None = None,
     config_dir: Path = CONFIG_DIR,
     data_dir: Path | None = None,
+    experiments: list[Experiment] | None = None,
 ) -> tuple[list[Path], list[str]]:
-    """Run every config, then regenerate the report (into `paper/`, or `<out_dir>/paper` for another out_dir).
+    """Run every config of `config_dir` (or the `experiments` given), then write the report and its figures from
+    the result files (into `paper/`, or `<out_dir>/paper` for another out_dir). Returns (the files written, a
+    message per experiment skipped because its data is missing)."""
+    from .report import write_report
 
-    Returns (the files written, a message per experiment skipped because its data is missing).
-    """
     if paper_dir is None:
         paper_dir = PAPER_DIR if out_dir.resolve() == RESULTS_DIR else out_dir / "paper"
-    experiments = all_configs(config_dir)
+    experiments = all_configs(config_dir) if experiments is None else experiments
     check_writable_folder(out_dir)
     check_writable_folder(paper_dir)
     written, skipped = [], []
-    for experiment in experiments:
+    for experiment in tqdm(experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=None):
         try:
             written += run(experiment, out_dir, data_dir)
         except MissingDataError as error:
             skipped.append(f"{experiment.name}: {error}")
-    written.append(report.write_report(out_dir, paper_dir))
+    written += write_report(out_dir, paper_dir, config_dir)
     return written, skipped

@@ -4,8 +4,9 @@ import numpy as np
 
 from estimators.geometry import apply, homogeneous, rotation_about
 
-from .config import Experiment, Motion
+from .config import Experiment
 from .models import Polyhedron, feeder
+from .sections import Motion, Scene
 
 
 def true_motion(motion: Motion) -> np.ndarray:
@@ -13,8 +14,8 @@ def true_motion(motion: Motion) -> np.ndarray:
     return homogeneous(rotation_about(motion.axis, np.radians(motion.angle_deg)), np.array(motion.translation))
 
 
-def model_of(experiment: Experiment) -> Polyhedron:
-    return {"feeder": feeder}[experiment.scene.model]()
+def model_of(scene: Scene) -> Polyhedron:
+    return {"feeder": feeder}[scene.model]()
 
 
 def rng_for(experiment: Experiment, *stream: int) -> np.random.Generator:

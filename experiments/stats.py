@@ -11,6 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+SAME_TO_ROUNDING_DEG = 1e-8
+"""Two estimates of one problem within this angle are the same answer to double precision. Exact solvers of
+one problem differ by about eps times its conditioning (the ratio of the cross-covariance's singular values,
+squared for the orthonormal-matrix method, which forms M^T M): measured up to 8e-10 deg over the noise sweep
+(N = 4 with noise of 10% of the size), so this bound leaves a factor of 12."""
+
 
 @dataclass(frozen=True)
 class PairedDifference:

@@ -3,13 +3,7 @@
 import numpy as np
 
 import estimators
-from estimators.geometry import rotation_error
-
-SAME_TO_ROUNDING_DEG = 1e-8
-"""Two estimates of one problem within this angle are the same answer to double precision. Exact solvers of
-one problem differ by about eps times its conditioning (the ratio of the cross-covariance's singular values,
-squared for the orthonormal-matrix method, which forms M^T M): measured up to 8e-10 deg over the noise sweep
-(N = 4 with noise of 10% of the size), so this bound leaves a factor of 12."""
+from estimators.geometry import pose_errors
 
 
 def estimate_each(name: str, **inputs) -> tuple[np.ndarray, list[str]]:
@@ -35,11 +29,19 @@ def estimate_each(name: str, **inputs) -> tuple[np.ndarray, list[str]]:
 
 def errors(T: np.ndarray, T_true: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
     """(rotation error in degrees, translation error as a fraction of the object's size) per trial."""
-    rotation = np.degrees(rotation_error(T[..., :3, :3], T_true[..., :3, :3]))
-    translation = np.linalg.norm(T[..., :3, 3] - T_true[..., :3, 3], axis=-1) / size
-    return rotation, translation
+    rotation, translation = pose_errors(T, T_true)
+    return rotation, translation / size
 
 
 def quantile(values: np.ndarray, q: float) -> float:
     finite = values[np.isfinite(values)]
     return float(np.quantile(finite, q)) if len(finite) else float("nan")
+
+
+def error_statistics(rotation: np.ndarray, translation: np.ndarray) -> dict[str, float | int]:
+    """The accuracy tables' summary of one set of trials (sections.ERROR_STATISTICS); failed trials are NaN."""
+    return {
+        "trials": len(rotation), "failed": int(np.isnan(rotation).sum()),
+        "median_rotation_deg": quantile(rotation, 0.5), "p95_rotation_deg": quantile(rotation, 0.95),
+        "median_translation": quantile(translation, 0.5), "p95_translation": quantile(translation, 0.95),
+    }  # fmt: skip

@@ -46,7 +46,7 @@ def dq_paper(
     point_weights=None,
     direction_weights=None,
 ):
-    """Returns (T, A, lambda_1, constant) for one problem; weights b map to beta = 4 b (DESIGN.md)."""
+    """Returns (T, A, lambda_1, constant) for one problem; weights b map to beta = 4 b (docs/design.md, Sec. 5)."""
     n_points, k = len(model_points), len(model_directions)  # the paper's l and k
     beta = 4 * (np.ones(n_points) if point_weights is None else np.asarray(point_weights, float))
     alpha = np.ones(k) if direction_weights is None else np.asarray(direction_weights, float)

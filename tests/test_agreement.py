@@ -9,8 +9,9 @@ from scipy.spatial.transform import Rotation
 
 import estimators
 from estimators.geometry import apply, random_rotations
+from estimators.registry import builtin_names
 
-BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+BUILT_INS = builtin_names()
 JOINT = ["arun-svd", "dq", "horn-orthonormal", "horn-quaternion"]
 AGREE = 1e-12
 

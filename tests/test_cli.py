@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pytest
 
+from estimators.registry import builtin_names
 from experiments.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+BUILT_INS = builtin_names()
 
 
 def _rigidbench(*args, pythonpath=None):

@@ -34,7 +34,8 @@ file = "b.csv"
 identifiers = ["estimator"]
 """
     experiment = load(_write(tmp_path, minimal))
-    assert experiment.noise.sigma == 0.5 and experiment.motion.angle_deg == 36.0 and experiment.trials.point_sets == 25
+    settings = experiment.settings
+    assert settings.noise.sigma == 0.5 and settings.motion.angle_deg == 36.0 and settings.trials.point_sets == 25
 
 
 @pytest.mark.parametrize(
@@ -171,17 +172,24 @@ def test_regime_tolerances_need_the_regime_column(tmp_path):
 
 def test_overrides_are_validated_like_the_file(tmp_path):
     path = _write(tmp_path, TABLE3)
-    assert load(path, overrides={"trials": {"point_sets": 3}}).trials == load(path).trials.__class__(3, 20)
+    trials = load(path, overrides={"trials": {"point_sets": 3}}).settings.trials
+    assert (trials.point_sets, trials.noise_draws) == (3, 20)
     with pytest.raises(ConfigError, match=r"\[trials.point_sets\] expected at least 1 point set"):
         load(path, overrides={"trials": {"point_sets": 0}})
 
 
 def test_every_shipped_config_names_only_columns_its_tables_have():
-    from experiments.config import TABLES
-
     for experiment in all_configs():
         for role, output in experiment.outputs.items():
-            assert output.columns_named() <= set(TABLES[experiment.kind][role]), (experiment.name, role)
+            assert output.columns_named() <= set(experiment.kind_spec.tables[role]), (experiment.name, role)
+
+
+def test_a_config_carries_only_its_kinds_settings(tmp_path):
+    # table3's hash does not move when another kind's defaults do: it holds no ICP or noise-sweep settings.
+    table3 = load(CONFIG_DIR / "table3.toml")
+    assert "registration" not in table3.as_dict() and "noise_study" not in table3.as_dict()
+    with pytest.raises(ConfigError, match=r"\[registration\] is not a known key"):
+        load(_write(tmp_path, TABLE3 + "\n[registration]\nmax_iterations = 3\n"))
 
 
 def test_a_missing_or_empty_config_folder_is_an_error(tmp_path):

@@ -4,20 +4,84 @@ import numpy as np
 import pytest
 
 import estimators
-from estimators.checks import CHECKS, applicable_checks, run_checks
-from estimators.registry import as_estimator
+from estimators import PluginUnavailableError
+from estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
+from estimators.registry import Estimator, as_estimator
 
-PAIRS = [(name, check) for name in estimators.names() for check in applicable_checks(estimators.get(name))]
 
-
-@pytest.mark.parametrize(("name", "check"), PAIRS, ids=[f"{n}-{c.__name__}" for n, c in PAIRS])
-def test_conformance(name, check):
-    check(estimators.get(name))
+@parametrize_with_checks(estimators.names())
+def test_conformance(estimator, check):
+    check(estimator)
 
 
 def test_every_check_runs_on_some_built_in():
-    covered = {check.__name__ for _, check in PAIRS}
+    covered = {check.__name__ for name in estimators.names() for check in applicable_checks(estimators.get(name))}
     assert covered >= {c.__name__ for c in CHECKS} - {"check_rejects_directions", "check_rejects_unequal_weights"}
+
+
+class _PointsOnly:
+    """Points-only SVD fit (a test object)."""
+
+    reference = "test"
+    supports_directions = False
+
+    def estimate(self, model_points, measured_points, *, point_weights, **_):
+        return _svd_fit(model_points, measured_points, point_weights)
+
+
+def _parameters(decorator) -> dict[str, tuple]:
+    """id -> (estimator, check) of a `parametrize_with_checks` decorator."""
+    argnames, parameter_sets = decorator.mark.args
+    assert argnames == "estimator, check"
+    return {p.id: p.values for p in parameter_sets}
+
+
+def test_parametrize_with_checks_takes_names_and_objects():
+    parameters = _parameters(parametrize_with_checks(["dq", _PointsOnly()]))
+    for name, estimator in (("dq", estimators.get("dq")), ("_PointsOnly", None)):
+        ids = {i for i in parameters if i.startswith(f"{name}-")}
+        given = {parameters[i][0] for i in ids}
+        assert len(given) == 1 and isinstance(given.pop(), Estimator)
+        if estimator is None:
+            estimator = parameters[next(iter(ids))][0]
+            assert estimator.origin == "parametrize_with_checks" and not estimator.supports_directions
+        assert ids == {f"{name}-{c.__name__}" for c in applicable_checks(estimator)}
+        assert all(parameters[f"{name}-{c.__name__}"][1] is c for c in applicable_checks(estimator))
+    assert len(parameters) == len(applicable_checks(estimators.get("dq"))) + len(ids)
+    # Each is chosen by the declared capabilities: directions are refused by the points-only object, used by dq.
+    assert (
+        "_PointsOnly-check_rejects_directions" in parameters and "_PointsOnly-check_uses_directions" not in parameters
+    )
+    assert "dq-check_uses_directions" in parameters and "dq-check_rejects_directions" not in parameters
+
+
+def test_parametrize_with_checks_names_functions_and_classes_after_themselves():
+    def plain_fit(model_points, measured_points, *, point_weights, **_):
+        """Plain function fit (a test object)."""
+        return _svd_fit(model_points, measured_points, point_weights)
+
+    plain_fit.reference = "test"
+    parameters = _parameters(parametrize_with_checks([plain_fit, _PointsOnly, estimators.get("arun-svd")]))
+    assert {i.split("-check_")[0] for i in parameters} == {"plain_fit", "_PointsOnly", "arun-svd"}
+    estimator = parameters["plain_fit-check_proper_rotation"][0]
+    assert estimator.summary == "Plain function fit (a test object)." and estimator.supports_weights
+
+
+def test_parametrize_with_checks_skips_an_unavailable_plugin():
+    class NeedsAbsentLibrary:
+        summary, reference = "needs a library that is not installed", "test"
+
+        def __init__(self):
+            raise PluginUnavailableError("not_installed_library is missing")
+
+    (parameter,) = parametrize_with_checks([NeedsAbsentLibrary]).mark.args[1]
+    assert parameter.id == "NeedsAbsentLibrary-unavailable"
+    assert "not_installed_library is missing" in parameter.marks[0].kwargs["reason"]
+
+
+def test_parametrize_with_checks_refuses_an_unknown_name():
+    with pytest.raises(KeyError, match="no estimator named 'nope'; available: arun-svd"):
+        parametrize_with_checks(["nope"])
 
 
 def _svd_fit(model_points, measured_points, point_weights):

@@ -12,56 +12,34 @@ import pytest
 import estimators
 from experiments import results, runner
 from experiments.cli import main
-from experiments.config import CONFIG_DIR, all_configs, load
+from experiments.config import CONFIG_DIR, Experiment, all_configs, load
 
+# Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
-    "table3": [
-        ("point_sets = 25", "point_sets = 3"),
-        ("noise_draws = 20", "noise_draws = 4"),
-        ("sizes = [5, 10, 20, 30]", "sizes = [5, 30]"),
-    ],
-    "fig4": [
-        ("sizes = [3, 4, 6, 8, 10, 14, 20, 30, 100, 1000, 10000, 100000, 1000000]", "sizes = [3, 6, 30, 2000]"),
-        ("repeats = 25", "repeats = 3"),
-        ("large_repeats = 5", "large_repeats = 2"),
-    ],
-    "noise": [
-        ("sizes = [4, 10, 100, 1000, 10000]", "sizes = [4, 100]"),
-        ("levels = [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1]", "levels = [0.0, 1e-6, 1e-2]"),
-        ("trials = 200", "trials = 20"),
-    ],
-    "degenerate": [
-        ("closeness = [1e-1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12]", "closeness = [1e-2, 1e-8]"),
-        ("trials = 50", "trials = 5"),
-    ],
-    "mixed": [
-        ("sizes = [3, 5, 10]", "sizes = [5]"),
-        ("direction_counts = [3, 6, 12]", "direction_counts = [6]"),
-        (
-            "direction_weights = [0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0, 100000.0]",
-            "direction_weights = [1.0, 10000.0]",
-        ),
-        ("trials = 200", "trials = 60"),
-    ],
+    "table3": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
+    "fig4": {"sizes": [3, 6, 30, 2000], "timing": {"repeats": 3, "large_repeats": 2}},
+    "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},
+    "degenerate": {"degenerate_study": {"closeness": [1e-2, 1e-8], "trials": 5}},
+    "mixed": {
+        "sizes": [5],
+        "mixed_study": {"direction_counts": [6], "direction_weights": [1.0, 10000.0], "trials": 60},
+    },
 }
 
 
-@pytest.fixture(scope="module")
-def small_configs(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("configs")
-    for name, edits in SMALL.items():
-        text = (CONFIG_DIR / f"{name}.toml").read_text()
-        for old, new in edits:
-            assert old in text
-            text = text.replace(old, new)
-        (folder / f"{name}.toml").write_text(text)
-    return folder
+def small(name: str, **more) -> Experiment:
+    return load(CONFIG_DIR / f"{name}.toml", overrides={**SMALL[name], **more})
 
 
 @pytest.fixture(scope="module")
-def reproduced(small_configs, tmp_path_factory) -> Path:
+def small_experiments() -> list[Experiment]:
+    return [small(name) for name in SMALL]
+
+
+@pytest.fixture(scope="module")
+def reproduced(small_experiments, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("results")
-    runner.reproduce(out, out / "paper", config_dir=small_configs)
+    runner.reproduce(out, out / "paper", experiments=small_experiments)
     return out
 
 
@@ -75,27 +53,27 @@ def test_table3_has_a_row_per_estimator_and_size(reproduced):
     assert (table.filter(like="sd_") > 0).all().all()
 
 
-def test_table3_statistics_are_the_documented_aggregation(small_configs):
+def test_table3_statistics_are_the_documented_aggregation():
     # Recompute sd_x for one estimator from the same draws by hand.
-    from experiments import montecarlo, scenes
+    from experiments import scenes
 
-    experiment = load(small_configs / "table3.toml")
+    experiment = small("table3")
     rng = scenes.rng_for(experiment, 5)
-    model_points = scenes.vertex_sets(rng, scenes.model_of(experiment), 5, 3)
-    measured = scenes.measure_points(rng, scenes.true_motion(experiment.motion), model_points, 0.5, 4)
+    model_points = scenes.vertex_sets(rng, scenes.model_of(experiment.settings.scene), 5, 3)
+    measured = scenes.measure_points(rng, scenes.true_motion(experiment.settings.motion), model_points, 0.5, 4)
     x = np.array(
         [[estimators.get("dq").estimate(model_points[i], measured[i, j])[0, 3] for j in range(4)] for i in range(3)]
     )
-    row = montecarlo.run(experiment, ["dq"])["sd"].iloc[0]
+    row = runner.tables(experiment, ["dq"])["sd"].iloc[0]
     assert row.sd_x == pytest.approx(x.std(axis=1, ddof=1).mean(), rel=1e-12)
     assert row.pooled_sd_x == pytest.approx(x.std(ddof=1), rel=1e-12)
 
 
-def test_points_are_distinct_vertices(small_configs):
+def test_points_are_distinct_vertices():
     from experiments import scenes
 
-    experiment = load(small_configs / "table3.toml")
-    sets = scenes.vertex_sets(scenes.rng_for(experiment, 30), scenes.model_of(experiment), 30, 25)
+    experiment = small("table3")
+    sets = scenes.vertex_sets(scenes.rng_for(experiment, 30), scenes.model_of(experiment.settings.scene), 30, 25)
     assert all(len(np.unique(s, axis=0)) == 30 for s in sets)
 
 
@@ -105,8 +83,8 @@ def test_estimators_agree_on_the_paper_protocol(reproduced):
     assert (agreement.max_rotation_difference_deg < 1e-8).all()
 
 
-def test_accuracy_results_are_bit_for_bit_reproducible(reproduced, small_configs, tmp_path):
-    runner.run(load(small_configs / "table3.toml"), tmp_path)
+def test_accuracy_results_are_bit_for_bit_reproducible(reproduced, tmp_path):
+    runner.run(small("table3"), tmp_path)
     for name in ("table3.csv", "table3_agreement.csv"):
         assert (tmp_path / name).read_bytes() == (reproduced / name).read_bytes()
 
@@ -130,12 +108,12 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
         expected = (15, 15) if estimators.get(name).supports_directions else (30, 0)  # points-only: all points
         assert (row.n_points, row.n_directions) == expected, name
     assert (table.median_s > 0).all() and (table.per_problem_batched_s > 0).all()
-    svg = (reproduced / "fig4.svg").read_text()
+    svg = (reproduced / "paper" / "fig4.svg").read_text()
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
 
 
 def test_points_only_estimators_get_points_only():
-    from experiments.timing import split_samples
+    from experiments.kinds.timing.run import split_samples
 
     assert split_samples(30, supports_directions=False) == (30, 0)
     assert split_samples(30, supports_directions=True) == (15, 15)
@@ -156,18 +134,49 @@ def test_report_shows_published_and_regenerated_values(reproduced):
     assert "| 5 | published SVD | 1.434 | 3.013 | 1.190 | 0.147 |" in report
     assert "| 5 | `dq` |" in report and "x DQ)" in report
     assert "does not reproduce" in report and "reconstruction" in report
-    assert "![Fig. 4 regenerated](../fig4.svg)" in report
+    assert "![Fig. 4 regenerated](fig4.svg)" in report
     assert "mean of" not in report.lower() or "averaged over" in report
 
 
 def test_report_says_when_results_are_missing(tmp_path):
-    from experiments.report import render
+    from experiments.report import write_report
 
-    text = render(tmp_path, tmp_path / "paper")
-    assert "No results for `table3`" in text and "No results for `fig4`" in text
-    assert (
-        "No results for `noise`" in text and "No results for `degenerate`" in text and "No results for `mixed`" in text
-    )
+    write_report(tmp_path, tmp_path / "paper")
+    text = (tmp_path / "paper" / "report.md").read_text()
+    for name in ("table3", "fig4", "noise", "degenerate", "mixed", "icp_bunny"):
+        assert f"No results for `{name}`" in text
+
+
+def test_the_report_is_rebuilt_from_the_result_files_alone(reproduced, tmp_path):
+    from experiments.report import write_report
+
+    paper = reproduced / "paper"
+    write_report(reproduced, tmp_path)
+    for name in ("report.md", "fig4.svg", "noise.svg", "degenerate.svg", "mixed.svg"):
+        assert (tmp_path / name).read_bytes() == (paper / name).read_bytes(), name
+
+
+def test_a_new_config_of_an_existing_kind_needs_no_code(tmp_path):
+    # A copy of table3.toml under another name, with fewer sizes: reproduce runs it, the report shows it, diff
+    # compares it, with nothing registered anywhere.
+    configs = tmp_path / "configs"
+    configs.mkdir()
+    text = (CONFIG_DIR / "table3.toml").read_text().replace('name = "table3"', 'name = "table3_small"')
+    text = text.replace('file = "table3.csv"', 'file = "small.csv"').replace('"table3_agreement.csv"', '"small_a.csv"')
+    (configs / "table3_small.toml").write_text(text)
+    out = tmp_path / "results"
+    overrides = {"sizes": [5], "trials": {"point_sets": 2, "noise_draws": 3}, "estimators": ["dq", "arun-svd"]}
+    experiment = load(configs / "table3_small.toml", overrides=overrides)
+    runner.reproduce(out, out / "paper", config_dir=configs, experiments=[experiment])
+    report = (out / "paper" / "report.md").read_text()
+    assert "(`table3_small`)" in report and "| 5 | `dq` |" in report
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    assert results.diff_results(out, copy, [experiment]) == []
+    table = pd.read_csv(copy / "small.csv")
+    table.loc[0, "sd_x"] *= 2
+    _regenerated(copy, "small.csv", table)
+    assert [d.column for d in results.diff_results(out, copy, [experiment])] == ["sd_x"]
 
 
 # --- diff -------------------------------------------------------------------------------------------------
@@ -190,104 +199,107 @@ def _regenerated(folder: Path, file: str, table: pd.DataFrame) -> None:
             record_path.write_text(json.dumps(record))
 
 
-def _diff(expected: Path, actual: Path, configs: Path, capsys) -> tuple[int, str]:
-    code = main(["diff", str(expected), str(actual), "--configs", str(configs)])
+def _diff(expected: Path, actual: Path, capsys, configs: Path | None = None) -> tuple[int, str]:
+    where = ["--configs", str(configs)] if configs else ["--configs-from-results"]
+    code = main(["diff", str(expected), str(actual), *where])
     captured = capsys.readouterr()
     return code, captured.out + captured.err
 
 
-def test_diff_identical_results_exit_0(reproduced, small_configs, tmp_path, capsys):
-    code, out = _diff(reproduced, _copy(reproduced, tmp_path), small_configs, capsys)
+def test_diff_identical_results_exit_0(reproduced, tmp_path, capsys):
+    code, out = _diff(reproduced, _copy(reproduced, tmp_path), capsys)
     assert code == 0 and "results agree" in out
 
 
-def test_diff_names_the_drifting_cell(reproduced, small_configs, tmp_path, capsys):
+def test_diff_names_the_drifting_cell(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     row = table.index[(table.estimator == "dq") & (table.n_points == 30)][0]
     table.loc[row, "sd_y"] *= 1 + 1e-6
     _regenerated(copy, "table3.csv", table)
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 1
     assert f"DRIFT table3.csv row (estimator=dq, n_points=30) (line {row + 2}) column sd_y" in out
     assert out.count("DRIFT") == 1 and "1 cell(s) drifted" in out
 
 
-def test_diff_within_tolerance_passes(reproduced, small_configs, tmp_path, capsys):
+def test_diff_within_tolerance_passes(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     table["sd_x"] *= 1 + 1e-12
     _regenerated(copy, "table3.csv", table)
-    assert _diff(reproduced, copy, small_configs, capsys)[0] == 0
+    assert _diff(reproduced, copy, capsys)[0] == 0
 
 
-def test_diff_timing_drift_is_loose(reproduced, small_configs, tmp_path, capsys):
+def test_diff_timing_drift_is_loose(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "fig4.csv")
     table["median_s"] *= 5
     _regenerated(copy, "fig4.csv", table)
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 0 and "loose (not a failure) fig4.csv" in out
 
 
-def test_diff_missing_rows_and_files(reproduced, small_configs, tmp_path, capsys):
+def test_diff_missing_rows_and_files(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     _regenerated(copy, "table3.csv", table[table.estimator != "dq"])
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 1 and "row (estimator=dq, n_points=5)" in out and "expected present, actual absent" in out
     (copy / "fig4.csv").unlink()
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and "fig4.csv is missing" in out
-    code, out = _diff(copy, reproduced, small_configs, capsys)
+    code, out = _diff(copy, reproduced, capsys)
     assert code == 2 and "fig4.csv is missing" in out
 
 
-def test_diff_refuses_a_table_edited_after_it_was_written(reproduced, small_configs, tmp_path, capsys):
+def test_diff_refuses_a_table_edited_after_it_was_written(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     table.to_csv(copy / "table3.csv", index=False, float_format="%.6g")
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and "table3.csv is not the file its provenance table3.provenance.json records" in out
 
 
-def test_diff_refuses_a_set_mixed_from_two_runs(reproduced, small_configs, tmp_path, capsys):
+def test_diff_refuses_a_set_mixed_from_two_runs(reproduced, tmp_path, capsys):
     other = tmp_path / "other"
-    experiment = load(small_configs / "table3.toml", overrides={"seed": 7})
-    runner.run(experiment, other)
+    runner.run(small("table3", seed=7), other)
     copy = _copy(reproduced, tmp_path)
     shutil.copy(other / "table3_agreement.csv", copy / "table3_agreement.csv")
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and "table3_agreement.csv is not the file its provenance" in out
 
 
-def test_diff_refuses_results_of_another_config(reproduced, small_configs, tmp_path, capsys):
-    configs = tmp_path / "configs"
-    shutil.copytree(small_configs, configs)
-    text = (configs / "table3.toml").read_text().replace("seed = 1991", "seed = 1992")
-    (configs / "table3.toml").write_text(text)
-    code, out = _diff(reproduced, _copy(reproduced, tmp_path), configs, capsys)
+def test_diff_refuses_results_of_another_config(reproduced, tmp_path, capsys):
+    other = tmp_path / "other"
+    runner.run(small("table3", seed=1992), other)
+    copy = _copy(reproduced, tmp_path)
+    for name in ("table3.csv", "table3_agreement.csv", "table3.provenance.json"):
+        shutil.copy(other / name, copy / name)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and "were made from another table3 config" in out
+    code, out = _diff(reproduced, reproduced, capsys, configs=CONFIG_DIR)  # the shipped, full-size configs
+    assert code == 2 and "were made from another" in out
 
 
 @pytest.mark.parametrize("side", ["expected", "actual"])
-def test_diff_of_a_missing_folder_is_an_error(reproduced, small_configs, tmp_path, capsys, side):
+def test_diff_of_a_missing_folder_is_an_error(reproduced, tmp_path, capsys, side):
     missing = tmp_path / "no-such-folder"
     folders = (missing, reproduced) if side == "expected" else (reproduced, missing)
-    code, out = _diff(*folders, small_configs, capsys)
+    code, out = _diff(*folders, capsys)
     assert code == 2 and f"{missing} is not a results folder" in out and "agree" not in out
 
 
 def test_diff_without_configs_is_an_error(reproduced, tmp_path, capsys):
-    code, out = _diff(reproduced, reproduced, tmp_path / "typo", capsys)
+    code, out = _diff(reproduced, reproduced, capsys, configs=tmp_path / "typo")
     assert code == 2 and "typo" in out and "a folder holding experiment configs" in out
     (tmp_path / "empty").mkdir()
-    code, out = _diff(reproduced, reproduced, tmp_path / "empty", capsys)
+    code, out = _diff(reproduced, reproduced, capsys, configs=tmp_path / "empty")
     assert code == 2 and "agree" not in out
 
 
 @pytest.mark.parametrize("damage", ["binary", "empty", "folder"])
-def test_diff_of_an_unreadable_table_names_it(reproduced, small_configs, tmp_path, capsys, damage):
+def test_diff_of_an_unreadable_table_names_it(reproduced, tmp_path, capsys, damage):
     copy = _copy(reproduced, tmp_path)
     path = copy / "table3.csv"
     path.unlink()
@@ -297,7 +309,7 @@ def test_diff_of_an_unreadable_table_names_it(reproduced, small_configs, tmp_pat
         path.write_text("")
     else:
         path.mkdir()
-    code, out = _diff(reproduced, copy, small_configs, capsys)
+    code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and str(path) in out
 
 
@@ -353,7 +365,7 @@ def test_degenerate_raw_solvers_show_the_limit(reproduced):
 def test_classification_of_outcomes():
     from types import SimpleNamespace
 
-    from experiments.degenerate import classify
+    from experiments.kinds.degenerate.run import classify
 
     study = SimpleNamespace(correct_rotation_deg=1e-4, optimal_cost_rtol=1e-6)
     eye = np.eye(4)

@@ -8,9 +8,10 @@ import estimators
 from estimators import InvalidInputError, dualquat, linalg
 from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
 from estimators.problem import Moments
+from estimators.registry import builtin_names
 
 QUATERNION_METHODS = ["dq", "horn-quaternion", "faugeras-hebert"]
-BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+BUILT_INS = builtin_names()
 
 
 def _eigh_top(A):

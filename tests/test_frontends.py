@@ -5,11 +5,11 @@ import pytest
 
 import estimators
 from estimators import InvalidInputError
-from estimators.geometry import apply, homogeneous, rotation_about, rotation_error
+from estimators.geometry import apply, homogeneous, pose_errors, rotation_about
 from experiments import datasets, frontends
 from experiments.config import load
 from experiments.frontends import CorrespondenceError
-from experiments.registration import perturbed_start, synthetic_pair
+from experiments.kinds.registration.run import perturbed_start, synthetic_pair
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -17,17 +17,15 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def small_pair():
     """Two synthetic partial views of the Feeder, 3,000 points each, and a start 10 degrees off."""
-    import dataclasses
-
-    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml")
-    experiment = dataclasses.replace(experiment, registration=dataclasses.replace(
-        experiment.registration, synthetic_points=3000))  # fmt: skip
+    path = ROOT / "experiments" / "configs" / "icp_synthetic.toml"
+    experiment = load(path, overrides={"registration": {"synthetic_points": 3000}})
     pair = synthetic_pair(experiment)
     return pair, perturbed_start(experiment, pair, 0)
 
 
 def _errors(T, truth):
-    return float(np.degrees(rotation_error(T[:3, :3], truth[:3, :3]))), float(np.linalg.norm(T[:3, 3] - truth[:3, 3]))
+    rotation, translation = pose_errors(T, truth)
+    return float(rotation), float(translation)
 
 
 def test_front_end_names():
@@ -177,18 +175,16 @@ def test_global_registration_recovers_the_3dmatch_pair():
 
 
 def test_registration_experiment_records_runs_history_and_failures(tmp_path, monkeypatch):
-    import dataclasses
-
     import pandas as pd
 
-    from experiments import registration, runner
+    from experiments import runner
+    from experiments.kinds.registration import run as registration
 
-    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml")
-    experiment = dataclasses.replace(
-        experiment, estimators=["dq", "open3d-umeyama"],
-        registration=dataclasses.replace(experiment.registration, synthetic_points=2000,
-                                         frontends=["kdtree", "kiss-icp"], voxel=8.0),
-    )  # fmt: skip
+    overrides = {
+        "estimators": ["dq", "open3d-umeyama"],
+        "registration": {"synthetic_points": 2000, "frontends": ["kdtree", "kiss-icp"], "voxel": 8.0},
+    }
+    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml", overrides=overrides)  # fmt: skip
     real_align = frontends.align
 
     def failing_for_open3d(*args, estimator, frontend, **kwargs):
@@ -208,7 +204,10 @@ def test_registration_experiment_records_runs_history_and_failures(tmp_path, mon
     first = history[(history.frontend == "kdtree") & (history.estimator == "dq")]
     assert first.iteration.iloc[0] == 0 and first.rotation_error_deg.iloc[0] > 5  # starts 10 degrees off
     assert first.rotation_error_deg.iloc[-1] < 1
-    assert (tmp_path / "icp_synthetic.svg").is_file()
+    from experiments.report import write_report
+
+    write_report(tmp_path, tmp_path / "paper")  # the figure comes from the result files
+    assert (tmp_path / "paper" / "icp_synthetic.svg").is_file()
 
 
 # --- bad start poses, loop settings and options ----------------------------------------------------------------

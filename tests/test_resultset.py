@@ -163,7 +163,7 @@ def test_out_that_is_a_file_fails_before_any_computation(tmp_path, monkeypatch, 
     def must_not_run(*_):
         raise AssertionError("the experiment ran before --out was checked")
 
-    monkeypatch.setitem(runner.KINDS, "monte-carlo", must_not_run)
+    monkeypatch.setattr(runner, "tables", must_not_run)
     target = tmp_path / "results.csv"
     target.write_text("not a folder")
     assert main(["run", str(CONFIG_DIR / "table3.toml"), "--out", str(target)]) == 2

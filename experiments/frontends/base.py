@@ -103,7 +103,7 @@ def check_pose(T, name: str = "init") -> np.ndarray:
         raise InvalidInputError(
             f"{name} is not rigid: R^T R differs from the identity by {deviation:.2g} (more than "
             f"{ORTHONORMALITY_TOLERANCE:g}), as for a scaled or sheared matrix, or one written with too few digits; "
-            f"if it should be a rotation, project it onto the nearest one (experiments.datasets.nearest_rigid)"
+            f"if it should be a rotation, project it onto the nearest one (estimators.geometry.nearest_rigid)"
         )
     return array
 
@@ -157,6 +157,7 @@ def spacing(points: np.ndarray, rng: np.random.Generator, sample: int = 2000, tr
 
 def pose_change(delta: np.ndarray) -> tuple[float, float]:
     """(rotation in degrees, translation) of a pose change."""
-    from estimators.geometry import rotation_error
+    from estimators.geometry import pose_errors
 
-    return float(np.degrees(rotation_error(delta[:3, :3], np.eye(3)))), float(np.linalg.norm(delta[:3, 3]))
+    rotation, translation = pose_errors(delta, np.eye(4))
+    return float(rotation), float(translation)

@@ -11,8 +11,10 @@ from scipy.spatial.transform import Rotation
 
 import estimators
 from estimators.geometry import apply, homogeneous, random_rotations
+from experiments import benchmarks
+from experiments.benchmarks import Subject
 
-BUILT_INS = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion"]
+BUILT_INS = list(benchmarks.BUILT_INS)
 SINGLE_SIZES = [3, 30, 1_000, 100_000, 1_000_000]
 BATCH = 10_000
 BATCH_SIZES = [5, 30]
@@ -68,7 +70,7 @@ def test_single_estimator(benchmark, name, n):
 def test_single_open3d(benchmark, n):
     model, measured = _problem(n)
     inputs = _open3d_inputs(model, measured)
-    _record(benchmark, "single", n, "open3d")
+    _record(benchmark, "single", n, Subject.OPEN3D)
     T = benchmark(POINT_TO_POINT.compute_transformation, *inputs)
     assert np.asarray(T).shape == (4, 4)
 
@@ -76,7 +78,7 @@ def test_single_open3d(benchmark, n):
 @pytest.mark.parametrize("n", SINGLE_SIZES)
 def test_single_open3d_with_conversion(benchmark, n):
     model, measured = _problem(n)
-    _record(benchmark, "single", n, "open3d + conversion")
+    _record(benchmark, "single", n, Subject.OPEN3D_CONVERSION)
     T = benchmark(lambda: POINT_TO_POINT.compute_transformation(*_open3d_inputs(model, measured)))
     assert np.asarray(T).shape == (4, 4)
 
@@ -84,7 +86,7 @@ def test_single_open3d_with_conversion(benchmark, n):
 @pytest.mark.parametrize("n", SINGLE_SIZES)
 def test_single_scipy_align_vectors(benchmark, n):
     model, measured = _problem(n)
-    _record(benchmark, "single", n, "scipy align_vectors")
+    _record(benchmark, "single", n, Subject.SCIPY)
     R, _ = benchmark(scipy_kabsch, model, measured)
     assert R.shape == (3, 3)
 
@@ -92,7 +94,7 @@ def test_single_scipy_align_vectors(benchmark, n):
 @pytest.mark.parametrize("n", SINGLE_SIZES)
 def test_single_plain_numpy_svd(benchmark, n):
     model, measured = _problem(n)
-    _record(benchmark, "single", n, "plain numpy SVD")
+    _record(benchmark, "single", n, Subject.NUMPY_SVD)
     R, _ = benchmark(plain_svd_fit, model, measured)
     assert R.shape == (3, 3)
 
@@ -100,7 +102,7 @@ def test_single_plain_numpy_svd(benchmark, n):
 @pytest.mark.parametrize("n", SINGLE_SIZES)
 def test_single_cross_covariance(benchmark, n):
     model, measured = _problem(n)
-    _record(benchmark, "single", n, "A.T @ B")
+    _record(benchmark, "single", n, Subject.MATMUL)
     H = benchmark(lambda: model.T @ measured)
     assert H.shape == (3, 3)
 
@@ -117,7 +119,7 @@ def test_batch_estimator(benchmark, name, n):
 @pytest.mark.parametrize("n", BATCH_SIZES)
 def test_batch_cross_covariance(benchmark, n):
     model, measured = _problem(n, (BATCH,))
-    _record(benchmark, "batch", n, "batched A.T @ B", BATCH)
+    _record(benchmark, "batch", n, Subject.BATCHED_MATMUL, BATCH)
     H = benchmark(lambda: np.swapaxes(model, -1, -2) @ measured)
     assert H.shape == (BATCH, 3, 3)
 
@@ -126,7 +128,7 @@ def test_batch_cross_covariance(benchmark, n):
 def test_batch_open3d_per_problem(benchmark, n):
     model, measured = _problem(n, (OPEN3D_BATCH_SAMPLE,))
     inputs = [_open3d_inputs(model[i], measured[i]) for i in range(OPEN3D_BATCH_SAMPLE)]
-    _record(benchmark, "batch", n, "open3d, one call per problem", OPEN3D_BATCH_SAMPLE)
+    _record(benchmark, "batch", n, Subject.OPEN3D_PER_PROBLEM, OPEN3D_BATCH_SAMPLE)
     results = benchmark(lambda: [POINT_TO_POINT.compute_transformation(*args) for args in inputs])
     assert len(results) == OPEN3D_BATCH_SAMPLE
 
@@ -134,7 +136,7 @@ def test_batch_open3d_per_problem(benchmark, n):
 @pytest.mark.parametrize("n", BATCH_SIZES)
 def test_batch_open3d_with_conversion(benchmark, n):
     model, measured = _problem(n, (OPEN3D_BATCH_SAMPLE,))
-    _record(benchmark, "batch", n, "open3d + conversion, one call per problem", OPEN3D_BATCH_SAMPLE)
+    _record(benchmark, "batch", n, Subject.OPEN3D_CONVERSION_PER_PROBLEM, OPEN3D_BATCH_SAMPLE)
 
     def fit_all():
         return [

@@ -20,12 +20,11 @@ import pandas as pd
 
 import estimators
 from estimators.conditioning import MAX_IMPRECISION
-from estimators.geometry import apply, cost, rotation_error
+from estimators.geometry import apply, cost, rotation_error_deg
 
-from . import scenes
-from .config import Experiment
-from .progress import progress
-from .published import PUBLISHED_DIR
+from ... import scenes
+from ...config import Experiment
+from ...published import PUBLISHED_DIR
 
 OUTCOMES = ("correct", "optimal", "reflection", "wrong", "DegenerateInputError", "other error")
 
@@ -98,7 +97,7 @@ def rounding_tolerance(model: np.ndarray, measured: np.ndarray, best: np.ndarray
 def classify(T, T_true, errors, costs, best_costs, noise: float, study) -> list[str]:
     """One outcome per trial (see the module notes)."""
     with np.errstate(invalid="ignore"):
-        rotation = np.degrees(rotation_error(T[:, :3, :3], T_true[:, :3, :3]))
+        rotation = rotation_error_deg(T[:, :3, :3], T_true[:, :3, :3])
         det = np.linalg.det(np.nan_to_num(T[:, :3, :3]))
         optimal = costs <= best_costs * (1 + study.optimal_cost_rtol)
     correct = rotation <= study.correct_rotation_deg if noise == 0 else optimal
@@ -136,8 +135,9 @@ def regime(case: str, closeness: float, noise: float, guarded: bool) -> str:
     return "statistical"
 
 
-def _cells(experiment: Experiment) -> list[tuple[str, float, float]]:
-    study = experiment.degenerate_study
+def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
+    """One cell per case, closeness and noise level (and each CloudCompare set as posted)."""
+    study = experiment.settings.degenerate_study
     cells = []
     for case in study.cases:
         for closeness in study.closeness if case.startswith("nearly") else [0.0]:
@@ -147,42 +147,41 @@ def _cells(experiment: Experiment) -> list[tuple[str, float, float]]:
     return cells
 
 
-def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
-    study = experiment.degenerate_study
+def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
+    case, closeness, noise = key
+    study = experiment.settings.degenerate_study
     rows = []
-    cells = _cells(experiment)
-    for index, (case, closeness, noise) in enumerate(progress(cells, len(cells), experiment.name)):
-        rng = scenes.rng_for(experiment, index)
-        if case.endswith("-as-posted"):
-            model, measured = (points[None] for points in cloudcompare_sets(int(case.split("-")[1])))
-        else:
-            model = case_points(rng, case, closeness, study.n_points, study.trials)
-            T_true = scenes.random_motions(rng, len(model), max(_size(model), 1.0))
-            measured = apply(T_true, model) + noise * _size(model) * rng.standard_normal(model.shape)
-        results = {(name, guarded): _solve_each(name, guarded, model, measured) for name in names
-                   for guarded in (True, False)}  # fmt: skip
-        with np.errstate(all="ignore"):
-            costs = {key: cost(T, model, measured) for key, (T, _) in results.items()}
-        all_costs = np.nan_to_num(np.stack(list(costs.values())), nan=np.inf)
-        best = all_costs.min(axis=0)
-        best = best + rounding_tolerance(model, measured, best)
-        if case.endswith("-as-posted"):  # the truth is unknown: the lowest-cost answer stands in for it
-            all_transforms = np.stack([T for T, _ in results.values()])
-            T_true = all_transforms[np.argmin(all_costs, axis=0), np.arange(len(model))]
-        for (name, guarded), (T, errors) in results.items():
-            outcomes = classify(T, T_true, errors, costs[name, guarded], best, noise, study)
-            with np.errstate(invalid="ignore"):
-                rotation = np.degrees(rotation_error(T[:, :3, :3], T_true[:, :3, :3]))
-                rms = np.sqrt(costs[name, guarded] / model.shape[1]) / _size(model)
-            returned = np.isfinite(rotation)
-            rows.append({
-                "case": case, "closeness": closeness, "noise": noise, "estimator": name,
-                "mode": "guarded" if guarded else "raw", "regime": regime(case, closeness, noise, guarded),
-                "trials": len(model),
-                **{outcome: outcomes.count(outcome) for outcome in OUTCOMES},
-                "median_rotation_deg": float(np.median(rotation[returned])) if returned.any() else float("nan"),
-                "max_rotation_deg": float(rotation[returned].max()) if returned.any() else float("nan"),
-                "median_rms": float(np.median(rms[returned])) if returned.any() else float("nan"),
-                "other_errors": " ".join(sorted({e for e in errors if e and e != "DegenerateInputError"})),
-            })  # fmt: skip
-    return {"outcomes": pd.DataFrame(rows)}
+    rng = scenes.rng_for(experiment, cells(experiment, names).index(key))  # the stream of the cell's position
+    if case.endswith("-as-posted"):
+        model, measured = (points[None] for points in cloudcompare_sets(int(case.split("-")[1])))
+    else:
+        model = case_points(rng, case, closeness, study.n_points, study.trials)
+        T_true = scenes.random_motions(rng, len(model), max(_size(model), 1.0))
+        measured = apply(T_true, model) + noise * _size(model) * rng.standard_normal(model.shape)
+    results = {(name, guarded): _solve_each(name, guarded, model, measured) for name in names
+               for guarded in (True, False)}  # fmt: skip
+    with np.errstate(all="ignore"):
+        costs = {key: cost(T, model, measured) for key, (T, _) in results.items()}
+    all_costs = np.nan_to_num(np.stack(list(costs.values())), nan=np.inf)
+    best = all_costs.min(axis=0)
+    best = best + rounding_tolerance(model, measured, best)
+    if case.endswith("-as-posted"):  # the truth is unknown: the lowest-cost answer stands in for it
+        all_transforms = np.stack([T for T, _ in results.values()])
+        T_true = all_transforms[np.argmin(all_costs, axis=0), np.arange(len(model))]
+    for (name, guarded), (T, errors) in results.items():
+        outcomes = classify(T, T_true, errors, costs[name, guarded], best, noise, study)
+        with np.errstate(invalid="ignore"):
+            rotation = rotation_error_deg(T[:, :3, :3], T_true[:, :3, :3])
+            rms = np.sqrt(costs[name, guarded] / model.shape[1]) / _size(model)
+        returned = np.isfinite(rotation)
+        rows.append({
+            "case": case, "closeness": closeness, "noise": noise, "estimator": name,
+            "mode": "guarded" if guarded else "raw", "regime": regime(case, closeness, noise, guarded),
+            "trials": len(model),
+            **{outcome: outcomes.count(outcome) for outcome in OUTCOMES},
+            "median_rotation_deg": float(np.median(rotation[returned])) if returned.any() else float("nan"),
+            "max_rotation_deg": float(rotation[returned].max()) if returned.any() else float("nan"),
+            "median_rms": float(np.median(rms[returned])) if returned.any() else float("nan"),
+            "other_errors": " ".join(sorted({e for e in errors if e and e != "DegenerateInputError"})),
+        })  # fmt: skip
+    return {"outcomes": rows}

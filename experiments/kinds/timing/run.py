@@ -10,13 +10,11 @@ import time
 from functools import partial
 
 import numpy as np
-import pandas as pd
 
 import estimators
 
-from . import scenes
-from .config import Experiment
-from .progress import progress
+from ... import scenes
+from ...config import Experiment
 
 
 def split_samples(n_samples: int, supports_directions: bool) -> tuple[int, int]:
@@ -28,14 +26,15 @@ def split_samples(n_samples: int, supports_directions: bool) -> tuple[int, int]:
 
 def _problem(experiment: Experiment, n_points: int, n_directions: int, batch: int) -> dict[str, np.ndarray]:
     rng = scenes.rng_for(experiment, n_points, n_directions, batch)
-    model = scenes.model_of(experiment)
-    T = scenes.true_motion(experiment.motion)
+    settings = experiment.settings
+    model = scenes.model_of(settings.scene)
+    T = scenes.true_motion(settings.motion)
     shape = (batch,) if batch > 1 else ()
     points, _ = model.sample_surface(rng, int(np.prod(shape, dtype=int)) * n_points)
     points = points.reshape(*shape, n_points, 3)
     inputs = {
         "model_points": points,
-        "measured_points": points @ T[:3, :3].T + T[:3, 3] + experiment.noise.sigma * rng.standard_normal(points.shape),
+        "measured_points": points @ T[:3, :3].T + T[:3, 3] + settings.noise.sigma * rng.standard_normal(points.shape),
     }
     if n_directions:
         _, normals = model.sample_surface(rng, int(np.prod(shape, dtype=int)) * n_directions)
@@ -46,7 +45,7 @@ def _problem(experiment: Experiment, n_points: int, n_directions: int, batch: in
             overlap = np.abs(normals[..., 0, :] @ model.edge_directions.T)
             normals[..., 1, :] = model.edge_directions[np.argmin(overlap, axis=-1)]
         inputs["model_directions"] = normals
-        inputs["measured_directions"] = scenes.measure_directions(rng, T, normals, experiment.noise.sigma / 100)
+        inputs["measured_directions"] = scenes.measure_directions(rng, T, normals, settings.noise.sigma / 100)
     return inputs
 
 
@@ -61,31 +60,25 @@ def median_seconds(call, repeats: int) -> float:
     return float(np.median(times))
 
 
-def run(experiment: Experiment, names: list[str]) -> dict[str, pd.DataFrame]:
-    timing = experiment.timing
-    jobs = [(name, n) for name in names for n in experiment.sizes]
-    rows = []
-    for name, n in progress(jobs, len(jobs), experiment.name):
-        estimator = estimators.get(name)
-        n_points, n_directions = split_samples(n, estimator.supports_directions)
-        repeats = timing.large_repeats if n >= timing.large_from else timing.repeats
-        single = _problem(experiment, n_points, n_directions, 1)
-        median = median_seconds(partial(estimator.estimate, **single), repeats)
-        batch = min(timing.max_batch, timing.batch_elements // n)
-        per_problem = float("nan")
-        if batch >= 2:
-            batched = _problem(experiment, n_points, n_directions, batch)
-            per_problem = median_seconds(partial(estimator.estimate, **batched), max(3, repeats // 5)) / batch
-        rows.append(
-            {
-                "estimator": name,
-                "n_samples": n,
-                "n_points": n_points,
-                "n_directions": n_directions,
-                "median_s": median,
-                "per_problem_batched_s": per_problem,
-                "batch_size": batch if batch >= 2 else 0,
-                "repeats": repeats,
-            }
-        )
-    return {"timing": pd.DataFrame(rows)}
+def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
+    """One cell per estimator and sample count."""
+    return [(name, n) for name in names for n in experiment.settings.sizes]
+
+
+def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
+    name, n = key
+    timing = experiment.settings.timing
+    estimator = estimators.get(name)
+    n_points, n_directions = split_samples(n, estimator.supports_directions)
+    repeats = timing.large_repeats if n >= timing.large_from else timing.repeats
+    single = _problem(experiment, n_points, n_directions, 1)
+    median = median_seconds(partial(estimator.estimate, **single), repeats)
+    batch = min(timing.max_batch, timing.batch_elements // n)
+    per_problem = float("nan")
+    if batch >= 2:
+        batched = _problem(experiment, n_points, n_directions, batch)
+        per_problem = median_seconds(partial(estimator.estimate, **batched), max(3, repeats // 5)) / batch
+    return {"timing": [{
+        "estimator": name, "n_samples": n, "n_points": n_points, "n_directions": n_directions, "median_s": median,
+        "per_problem_batched_s": per_problem, "batch_size": batch if batch >= 2 else 0, "repeats": repeats,
+    }]}  # fmt: skip

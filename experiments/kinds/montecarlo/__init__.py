@@ -1,0 +1,75 @@
+"""The `monte-carlo` kind: the Table 3 protocol, point sets x noise draws per size, the sd of each parameter."""
+
+from dataclasses import dataclass
+from typing import Literal
+
+from ...sections import Protocol
+from .. import Kind
+
+
+@dataclass(frozen=True)
+class Trials:
+    point_sets: int = 25
+    noise_draws: int = 20
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.point_sets < 1:
+            out.append(("point_sets", "at least 1 point set"))
+        if self.noise_draws < 2:
+            out.append(("noise_draws", "at least 2 noise draws (a standard deviation needs two)"))
+        return out
+
+
+@dataclass(frozen=True)
+class Aggregation:
+    # The standard deviation over the noise draws of one point set, then the mean over the point sets.
+    method: Literal["mean-of-set-sd"] = "mean-of-set-sd"
+    ddof: int = 1  # sample standard deviation
+    pooled: bool = True  # also the standard deviation over all trials, as extra columns
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [("ddof", "0 or 1")] if self.ddof not in (0, 1) else []
+
+
+@dataclass(frozen=True)
+class Settings(Protocol):
+    """The config keys of a monte-carlo experiment beside the common ones."""
+
+    trials: Trials = Trials()
+    aggregation: Aggregation = Aggregation()
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = super().problems()
+        if self.scene.features != "points":
+            out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
+        return out
+
+
+KIND = Kind(
+    name="monte-carlo",
+    settings=Settings,
+    tables={
+        "sd": (
+            "estimator",
+            "n_points",
+            "sd_x",
+            "sd_y",
+            "sd_z",
+            "sd_theta_deg",
+            "pooled_sd_x",
+            "pooled_sd_y",
+            "pooled_sd_z",
+            "pooled_sd_theta_deg",
+        ),
+        "agreement": (
+            "estimator",
+            "n_points",
+            "reference",
+            "max_translation_difference",
+            "max_rotation_difference_deg",
+        ),
+    },
+    draws_figure=False,
+    package=__name__,
+)

@@ -1,0 +1,77 @@
+"""The `registration` kind: Every estimator inside every ICP front-end."""
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from ...sections import Motion, Noise
+from .. import Kind
+
+OWN_KISS_ICP = "kiss-icp (own registration)"
+"""The estimator column of kiss-icp's own registration, run as a peer beside the front-ends."""
+
+
+@dataclass(frozen=True)
+class RegistrationStudy:
+    """Every estimator inside every ICP front-end on scan pairs, from a perturbed or a global start."""
+
+    dataset: Literal["stanford-bunny", "small-gicp", "3dmatch-demo", "synthetic"] = "synthetic"
+    pairs: list[str] = field(default_factory=list)  # bunny pairs as "target<-source"
+    frontends: list[Literal["kdtree", "kdtree+normals", "open3d", "open3d+global", "kiss-icp"]] = field(
+        default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp"]
+    )
+    kiss_icp_own: bool = True  # also kiss-icp's own registration, as a peer
+    start: Literal["perturbed", "identity"] = "perturbed"
+    perturbation_deg: float = 10.0  # about a random axis through the source centroid
+    perturbation: float = 0.01  # translation in a random direction, in the data's units
+    max_iterations: int = 200
+    tolerance: float = 1e-5
+    voxel: float = 0.0  # source downsampling (kdtree, open3d) and kiss-icp's voxel; 0: each front-end's default
+    gate: float = 0.0  # initial pair gate of kdtree and open3d; 0: a quarter of the target's extent
+    feature_voxel: float = 0.0  # FPFH voxel for open3d+global; 0: 2% of the extent
+    success_rotation_deg: float = 1.0
+    success_translation: float = 0.002
+    history_pair: str = ""  # the pair whose per-iteration errors are kept (default: the first)
+    synthetic_points: int = 20000  # synthetic: surface samples per view
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.dataset == "stanford-bunny" and not self.pairs:
+            out.append(("pairs", "at least one bunny pair such as 'bun000<-bun045'"))
+        if any("<-" not in pair for pair in self.pairs):
+            out.append(("pairs", "pairs written 'target<-source'"))
+        if self.max_iterations < 1 or self.success_rotation_deg <= 0 or self.success_translation <= 0:
+            out.append(("max_iterations", "positive iteration counts and success thresholds"))
+        return out
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The config keys of a registration experiment beside the common ones."""
+
+    motion: Motion = field(default_factory=Motion)  # of the synthetic pair
+    noise: Noise = field(default_factory=Noise)  # on the synthetic target
+    registration: RegistrationStudy = RegistrationStudy()
+
+
+KIND = Kind(
+    name="registration",
+    settings=Settings,
+    tables={
+        "runs": (
+            "pair",
+            "frontend",
+            "estimator",
+            "status",
+            "converged",
+            "iterations",
+            "rotation_error_deg",
+            "translation_error",
+            "success",
+            "ignored",
+            "wall_s",
+        ),
+        "history": ("pair", "frontend", "estimator", "iteration", "pairs", "rotation_error_deg", "translation_error"),
+    },
+    draws_figure=True,
+    package=__name__,
+)
