@@ -14,8 +14,9 @@ from scipy import stats
 SAME_TO_ROUNDING_DEG = 1e-8
 """Two estimates of one problem within this angle are the same answer to double precision. Exact solvers of
 one problem differ by about eps times its conditioning (the ratio of the cross-covariance's singular values,
-squared for the orthonormal-matrix method, which forms M^T M): measured up to 8e-10 deg over the noise sweep
-(N = 4 with noise of 10% of the size), so this bound leaves a factor of 12."""
+up to 1e8 in the noise sweep's N = 4 problems with 10% noise): measured at most 3e-12 deg across the built-ins and
+peers and five platform variants (scripts/rounding-spread.sh), and 8e-10 deg before the orthonormal-matrix method
+was polished; the bound covers solvers that square the condition number."""
 
 
 @dataclass(frozen=True)
