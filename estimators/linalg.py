@@ -127,36 +127,45 @@ def polish_rotation(r: np.ndarray, H: np.ndarray) -> np.ndarray:
     E = const - 2 tr(R^T H^T). With R = R0 exp(K(w)) and P = R0^T H^T, the second-order model of tr(R^T H^T)
     is tr P - w.g + w^T (sym P - tr P I) w / 2 with g = (P23 - P32, P31 - P13, P12 - P21), so the step is
     w = (sym P - tr P I)^-1 g, and the result is the quaternion r * [w / 2, 1], normalised. Computed on one
-    array per entry, like `_newton_eigenvector`.
+    array per entry, like `_newton_eigenvector`, or on plain floats for a single problem, where numpy's per-call
+    cost would dominate; the arithmetic is the same.
     """
     # The step is invariant to scaling H; scaling it to entries of order 1 keeps the 3x3 solve from underflowing.
     H = H / np.maximum(np.abs(H).max(axis=(-2, -1), keepdims=True), np.finfo(float).tiny)
-    x, y, z, w = (r[:, i] for i in range(4))
+    if len(r) == 1:
+        polished = np.array([_newton_step(*r[0].tolist(), H[0].tolist())])
+    else:
+        polished = np.stack(
+            _newton_step(*(r[:, i] for i in range(4)), [[H[:, i, j] for j in range(3)] for i in range(3)]), -1
+        )
+    return polished / np.linalg.norm(polished, axis=-1, keepdims=True)
+
+
+def _newton_step(x, y, z, w, h: list) -> list:
+    """The Newton step of `polish_rotation` on entries (arrays of a batch, or floats): the unnormalised quaternion."""
     # R0 by eq. 17, entry by entry.
     xx, yy, zz, ww = x * x, y * y, z * z, w * w
     xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
     R = [[ww + xx - yy - zz, 2 * (xy - wz), 2 * (xz + wy)],
          [2 * (xy + wz), ww - xx + yy - zz, 2 * (yz - wx)],
          [2 * (xz - wy), 2 * (yz + wx), ww - xx - yy + zz]]  # fmt: skip
-    h = [[H[:, i, j] for j in range(3)] for i in range(3)]
     P = [[R[0][i] * h[j][0] + R[1][i] * h[j][1] + R[2][i] * h[j][2] for j in range(3)] for i in range(3)]
     g = [P[1][2] - P[2][1], P[2][0] - P[0][2], P[0][1] - P[1][0]]
     trace = P[0][0] + P[1][1] + P[2][2]
     S = [[(P[i][j] + P[j][i]) / 2 - (trace if i == j else 0) for j in range(3)] for i in range(3)]
-    step = _solve3(S, g)
-    half = [v / 2 for v in step]
+    half = [v / 2 for v in _solve3(S, g)]
     # r * [half; 1] = Q(r) [half; 1] (eq. 15).
-    polished = np.stack([
+    return [
         w * half[0] + x + (y * half[2] - z * half[1]),
         w * half[1] + y + (z * half[0] - x * half[2]),
         w * half[2] + z + (x * half[1] - y * half[0]),
         w - (x * half[0] + y * half[1] + z * half[2]),
-    ], -1)  # fmt: skip
-    return polished / np.linalg.norm(polished, axis=-1, keepdims=True)
+    ]
 
 
 def _solve3(s: list, b: list) -> list:
-    """x with S x = b for symmetric 3x3 S given entry by entry (Cramer's rule); zero where S is singular."""
+    """x with S x = b for symmetric 3x3 S given entry by entry, arrays or floats (Cramer's rule); zero where S is
+    singular."""
     # adj(S)[i][j], the cofactor of S[j][i], with cyclic indices.
     cof = [
         [
@@ -167,5 +176,8 @@ def _solve3(s: list, b: list) -> list:
         for i in range(3)
     ]
     det = s[0][0] * cof[0][0] + s[0][1] * cof[1][0] + s[0][2] * cof[2][0]
-    inverse_det = np.divide(1.0, det, out=np.zeros_like(det), where=det != 0)
+    if isinstance(det, float):
+        inverse_det = 1.0 / det if det != 0 else 0.0
+    else:
+        inverse_det = np.divide(1.0, det, out=np.zeros_like(det), where=det != 0)
     return [(cof[i][0] * b[0] + cof[i][1] * b[1] + cof[i][2] * b[2]) * inverse_det for i in range(3)]

@@ -94,19 +94,19 @@ class Moments:
     @classmethod
     def of(cls, problem) -> "Moments":
         """The moments of a validated `Problem`; InvalidInputError if a coordinate is not finite."""
-        b = problem.point_weights
-        heaviest = np.argmax(b, axis=-1)[..., None, None]  # the first of the largest weights
-        model_origin = np.take_along_axis(problem.model_points, heaviest, axis=-2)[..., 0, :]
-        measured_origin = np.take_along_axis(problem.measured_points, heaviest, axis=-2)[..., 0, :]
-        moments = cls._about(problem, model_origin, measured_origin, None)
-        far = moments._far_from_reference()
-        if not far.any():
-            return moments
-        # Again about the centroid, with the same scale, for the problems that need it.
-        if far.ndim == 0:
-            return cls._about(problem, moments.model_centroid, moments.measured_centroid, moments.scale)
-        subset = dataclasses.replace(problem, **{f: getattr(problem, f)[far] for f in _PER_PROBLEM})
-        again = cls._about(subset, moments.model_centroid[far], moments.measured_centroid[far], moments.scale[far])
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # each case is handled where it arises
+            heaviest = np.argmax(problem.point_weights, axis=-1)  # the first of the largest weights
+            model_origin = _row(problem.model_points, heaviest)
+            measured_origin = _row(problem.measured_points, heaviest)
+            moments = cls._about(problem, model_origin, measured_origin, None)
+            far = moments._far_from_reference()
+            if not far.any():
+                return moments
+            # Again about the centroid, with the same scale, for the problems that need it.
+            if far.ndim == 0:
+                return cls._about(problem, moments.model_centroid, moments.measured_centroid, moments.scale)
+            subset = dataclasses.replace(problem, **{f: getattr(problem, f)[far] for f in _PER_PROBLEM})
+            again = cls._about(subset, moments.model_centroid[far], moments.measured_centroid[far], moments.scale[far])
         merged = {}
         for name in _ARRAY_FIELDS:
             value = getattr(moments, name).copy()
@@ -117,29 +117,31 @@ class Moments:
     @classmethod
     def _about(cls, problem, model_origin, measured_origin, scale) -> "Moments":
         batch_shape = problem.batch_shape
-        with np.errstate(over="ignore", invalid="ignore"):  # non-finite input is reported below
-            model = problem.model_points - model_origin[..., None, :]
-            measured = problem.measured_points - measured_origin[..., None, :]
-            if scale is None:
-                scale = np.maximum(_extent(model), _extent(measured))
-        if not np.isfinite(scale).all():
-            _raise_non_finite(problem, ~np.isfinite(scale))
+        model = problem.model_points - model_origin[..., None, :]
+        measured = problem.measured_points - measured_origin[..., None, :]
+        b_max = problem.point_weights.max(axis=-1)
+        b = problem.point_weights / b_max[..., None]
+        if scale is None:
+            scale = np.maximum(_extent(model), _extent(measured))  # NaN where a coordinate is NaN
+            if not np.isfinite(scale).all():
+                _raise_non_finite(problem, ~np.isfinite(scale))
+            if problem.point_weights.min() == 0:  # points without weight (masked ones) do not set the scale
+                used = b > 0
+                scale = np.maximum(_extent(model, used), _extent(measured, used))
         unit_scale = np.where(scale > 0, scale, 1.0)  # coincident points: nothing to scale
         model = model / unit_scale[..., None, None]
         measured = measured / unit_scale[..., None, None]
-        b_max = problem.point_weights.max(axis=-1)
-        b = problem.point_weights / b_max[..., None]
         # The points' terms are of order b_max L^2, the directions' of order a_max; divide both by the larger.
-        with np.errstate(divide="ignore"):
-            log_points = np.log(b_max) + 2 * np.log(scale)
-            a_max = problem.direction_weights.max(axis=-1, initial=0.0)
-            log_directions = np.log(a_max)
+        log_points = np.log(b_max) + 2 * np.log(scale)
+        a_max = problem.direction_weights.max(axis=-1, initial=0.0)
+        log_directions = np.log(a_max)
         log_total = np.maximum(log_points, log_directions)
-        with np.errstate(invalid="ignore"):  # both terms zero (coincident points, no directions): H is zero anyway
-            point_share = np.where(log_total > -np.inf, np.exp(log_points - log_total), 1.0)
-            direction_scale = np.where(a_max > 0, np.exp(log_directions - log_total) / np.where(a_max > 0, a_max, 1), 0)
+        # Both terms zero (coincident points, no directions): H is zero anyway.
+        point_share = np.where(log_total > -np.inf, np.exp(log_points - log_total), 1.0)
+        direction_scale = np.where(a_max > 0, np.exp(log_directions - log_total) / np.where(a_max > 0, a_max, 1), 0)
         a = problem.direction_weights * direction_scale[..., None]
-        weighted = model * b[..., None]
+        weighted = model * b[..., None]  # weight first: a weightless far point adds 0, not 0 * inf
+        weighted_measured = measured * b[..., None]
         direction_cross = np.swapaxes(problem.model_directions * a[..., None], -1, -2) @ problem.measured_directions
         return cls(
             point_weight=b.sum(axis=-1),
@@ -149,7 +151,7 @@ class Moments:
             model_sum=(np.swapaxes(model, -1, -2) @ b[..., None])[..., 0],
             measured_sum=(np.swapaxes(measured, -1, -2) @ b[..., None])[..., 0],
             model_square=np.einsum("...ni,...ni->...", weighted, model),
-            measured_square=np.einsum("...ni,...ni,...n->...", measured, measured, b),
+            measured_square=np.einsum("...ni,...ni->...", weighted_measured, measured),
             cross=np.swapaxes(weighted, -1, -2) @ measured,
             point_share=np.asarray(point_share, dtype=float),
             direction_scale=np.asarray(direction_scale, dtype=float),
@@ -166,11 +168,21 @@ class Moments:
         return (centroid > FAR_FROM_REFERENCE * spread) | (measured > FAR_FROM_REFERENCE * measured_spread)
 
 
-def _extent(points: np.ndarray) -> np.ndarray:
-    """max |coordinate| per problem; NaN if any coordinate is NaN."""
+def _extent(points: np.ndarray, used: np.ndarray | None = None) -> np.ndarray:
+    """max |coordinate| per problem (over the `used` points); NaN if any coordinate considered is NaN."""
     if points.shape[-2] == 0:
         return np.zeros(points.shape[:-2])
-    return np.max(np.abs(points), axis=(-2, -1))
+    magnitude = np.abs(points).max(axis=-1)
+    if used is not None:
+        magnitude = np.where(used, magnitude, 0.0)
+    return magnitude.max(axis=-1)
+
+
+def _row(points: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """points[..., index, :] per problem."""
+    if points.ndim == 2:
+        return points[int(index)]
+    return np.take_along_axis(points, index[..., None, None], axis=-2)[..., 0, :]
 
 
 def _raise_non_finite(problem, bad: np.ndarray) -> None:

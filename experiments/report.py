@@ -7,7 +7,6 @@ the configs folder without results are listed as missing.
 """
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +34,9 @@ class Context:
         return pd.read_csv(self.results_dir / name)
 
     def link(self, name: str) -> str:
-        """A link to a file of the results folder; figures, written into the report folder, link by name."""
-        target = self.paper_dir / name if name.endswith(".svg") else self.results_dir / name
-        return Path(os.path.relpath(target, self.paper_dir)).as_posix()
+        """A link to a figure (written beside the report) or to a file of the results folder, as the repository
+        lays them out (paper/ beside results/): the same text wherever the report is written."""
+        return name if name.endswith(".svg") else f"../{self.results_dir.resolve().name}/{name}"
 
     def provenance(self, name: str) -> dict | None:
         path = self.results_dir / f"{name}.provenance.json"

@@ -164,3 +164,17 @@ def test_a_dual_quaternion_printed_to_eight_decimals():
     assert abs(np.linalg.norm(r) - 1) < 1e-15
     with pytest.raises(InvalidInputError, match="non-zero"):
         dualquat.normalized(np.zeros(4), np.zeros(4))
+
+
+def test_a_weightless_far_point_neither_sets_the_scale_nor_overflows(rng):
+    model = rng.uniform(-1, 1, (8, 3))
+    R = random_rotations(rng)
+    measured = model @ R.T
+    model[3] = measured[3] = 1e300  # weight zero: it must not make the others' squares underflow
+    weights = np.ones(8)
+    weights[3] = 0.0
+    T = estimators.get("dq").estimate(model, measured, point_weights=weights)
+    assert rotation_error(T[:3, :3], R) < 1e-14
+    model[3, 0] = np.nan  # but a NaN is an error even without weight: mask it instead
+    with pytest.raises(InvalidInputError, match="NaN"):
+        estimators.get("dq").estimate(model, measured, point_weights=weights)

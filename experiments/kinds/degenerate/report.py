@@ -40,6 +40,8 @@ def section(ctx, experiment: Experiment) -> str:
     coincident = table[(table.case == "nearly-coincident") & (table.noise == 0) & (table["mode"] == "guarded")]
     smallest = coincident.closeness.min()
     posted = table[table.case.str.endswith("-as-posted") & (table["mode"] == "guarded")]
+    near = table[(table.regime == "undetermined") & (table.case == "nearly-collinear")]
+    undetermined_from = near.closeness.max() if len(near) else 0.0
     lines = [
         f"## Degenerate and near-degenerate data (`{experiment.name}`)",
         "",
@@ -60,7 +62,10 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         markdown_table(outcomes("guarded", 0.0)),
         "",
-        "Noise-free, raw solvers:",
+        "Noise-free, raw solvers (in the rows of features that do not fix the rotation to double precision, "
+        f"collinear and nearly collinear from {undetermined_from:g}, rounding picks each answer: those counts move "
+        "between CPUs, "
+        "SIMD dispatch and BLAS kernels like a fresh random draw, and are compared as such):",
         "",
         markdown_table(outcomes("raw", 0.0)),
         "",
