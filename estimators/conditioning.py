@@ -60,18 +60,24 @@ def determinant(H: np.ndarray) -> np.ndarray:
             + h[..., 0, 2] * (h[..., 1, 0] * h[..., 2, 1] - h[..., 1, 1] * h[..., 2, 0]))  # fmt: skip
 
 
+def _sum_of_squared_minors(H: np.ndarray) -> np.ndarray:
+    """The sum of the squares of H's nine 2x2 minors: s1^2 s2^2 + s1^2 s3^2 + s2^2 s3^2 (Cauchy-Binet)."""
+    h = [[H[..., i, j] for j in range(3)] for i in range(3)]
+    total = 0.0
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        for k, m in ((0, 1), (0, 2), (1, 2)):
+            total = total + (h[i][k] * h[j][m] - h[i][m] * h[j][k]) ** 2
+    return total
+
+
 @dataclass(frozen=True)
 class Conditioning:
     """How well each problem's features fix its rotation."""
 
-    singular_values: np.ndarray  # s1 >= s2 >= s3 of H, (..., 3)
+    singular_values: np.ndarray  # s1 >= s2 >= s3 of H, (..., 3); NaN where the bound below settled it
     determinant_sign: np.ndarray  # d, (...)
     rounding: np.ndarray  # the absolute rounding H can carry, (...)
-
-    @cached_property
-    def gap(self) -> np.ndarray:
-        """s2 + d s3: the smallest sum of two singular values of the proper-rotation problem."""
-        return self.singular_values[..., 1] + self.determinant_sign * self.singular_values[..., 2]
+    gap: np.ndarray  # s2 + d s3, or a lower bound on it where that bound already shows it well conditioned
 
     @cached_property
     def undetermined(self) -> np.ndarray:
@@ -80,7 +86,7 @@ class Conditioning:
 
     @cached_property
     def precision(self) -> np.ndarray:
-        """How far rounding can move the rotation (radians); infinite where it is undetermined."""
+        """How far rounding can move the rotation (radians, at most); infinite where it is undetermined."""
         with np.errstate(divide="ignore"):
             return np.where(self.undetermined, np.inf, self.rounding / np.where(self.undetermined, 1.0, self.gap))
 
@@ -91,12 +97,25 @@ class Conditioning:
 
 def assess_matrix(H: np.ndarray, features: int, magnitude: np.ndarray) -> Conditioning:
     """The conditioning of maximising tr(R^T H) for a cross-moment H summed from `features` terms whose absolute
-    values add up to at most `magnitude` per entry."""
-    return Conditioning(
-        singular_values=singular_values(H),
-        determinant_sign=np.where(determinant(H) < 0, -1.0, 1.0),
-        rounding=rounding_of_sums(features, magnitude),
-    )
+    values add up to at most `magnitude` per entry.
+
+    Most problems are settled without an SVD: with det H > 0 the gap s2 + s3 is at least s2, and the sum of squared
+    minors e2 <= 3 s1^2 s2^2 gives s2 >= sqrt(e2 / 3) / |H|_F (less e2's own rounding, 16 eps |H|_F^4); where that
+    bound already puts the precision within half of MAX_IMPRECISION, the SVD is skipped.
+    """
+    rounding = rounding_of_sums(features, magnitude)
+    det = determinant(H)
+    frobenius2 = np.einsum("...ij,...ij->...", H, H)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e2 = np.maximum(_sum_of_squared_minors(H) - 16 * EPS * frobenius2**2, 0.0)
+        bound = np.sqrt(e2 / 3) / np.sqrt(frobenius2)
+    clear = (det > 0) & (2 * rounding <= MAX_IMPRECISION * np.nan_to_num(bound))
+    values = np.full((*H.shape[:-2], 3), np.nan)
+    if not clear.all():
+        values[~clear] = singular_values(H[~clear]) if clear.ndim else singular_values(H)
+    sign = np.where(det < 0, -1.0, 1.0)
+    gap = np.where(clear, bound, values[..., 1] + sign * values[..., 2])
+    return Conditioning(singular_values=values, determinant_sign=sign, rounding=rounding, gap=gap)
 
 
 def assess(moments: Moments) -> Conditioning:

@@ -29,6 +29,11 @@ import numpy as np
 
 from .errors import InvalidInputError, batch_location
 
+SAFE_SCALE = (1e-100, 1e100)
+"""Problems with equal weights whose extent L lies in this range keep their coordinates and divide the sums by L
+and L^2: squares of coordinates up to 1e100 summed over up to 1e100 points stay within double precision's normal
+range. Unequal weights scale the coordinates first: a tiny weight times a tiny square could underflow."""
+
 FAR_FROM_REFERENCE = 4.0
 """Moments are taken again about the weighted centroid when the squared distance from the reference point to the
 centroid exceeds this many times the points' mean squared spread: centring then loses at most log10(5) digits."""
@@ -119,18 +124,27 @@ class Moments:
         batch_shape = problem.batch_shape
         model = problem.model_points - model_origin[..., None, :]
         measured = problem.measured_points - measured_origin[..., None, :]
-        b_max = problem.point_weights.max(axis=-1)
-        b = problem.point_weights / b_max[..., None]
+        weights = problem.point_weights
+        b_max = weights.max(axis=-1)
+        uniform = bool((weights.min(axis=-1) == b_max).all())  # then b = 1 exactly: no products with it
+        b = np.ones_like(b_max)[..., None] if uniform else weights / b_max[..., None]
         if scale is None:
             scale = np.maximum(_extent(model), _extent(measured))  # NaN where a coordinate is NaN
             if not np.isfinite(scale).all():
                 _raise_non_finite(problem, ~np.isfinite(scale))
-            if problem.point_weights.min() == 0:  # points without weight (masked ones) do not set the scale
+            if not uniform and weights.min() == 0:  # points without weight (masked ones) do not set the scale
                 used = b > 0
                 scale = np.maximum(_extent(model, used), _extent(measured, used))
         unit_scale = np.where(scale > 0, scale, 1.0)  # coincident points: nothing to scale
-        model = model / unit_scale[..., None, None]
-        measured = measured / unit_scale[..., None, None]
+        # Dividing the sums by L^2 instead of the coordinates by L saves two passes over large clouds; only where
+        # squares could leave the normal range are the coordinates themselves scaled first.
+        in_range = ((unit_scale > SAFE_SCALE[0]) & (unit_scale < SAFE_SCALE[1])).all()
+        coordinates_scaled = not (uniform and in_range)  # unequal weights times squares could underflow
+        if coordinates_scaled:
+            model = model / unit_scale[..., None, None]
+            measured = measured / unit_scale[..., None, None]
+        linear = 1.0 if coordinates_scaled else unit_scale
+        quadratic = 1.0 if coordinates_scaled else unit_scale**2
         # The points' terms are of order b_max L^2, the directions' of order a_max; divide both by the larger.
         log_points = np.log(b_max) + 2 * np.log(scale)
         a_max = problem.direction_weights.max(axis=-1, initial=0.0)
@@ -140,19 +154,19 @@ class Moments:
         point_share = np.where(log_total > -np.inf, np.exp(log_points - log_total), 1.0)
         direction_scale = np.where(a_max > 0, np.exp(log_directions - log_total) / np.where(a_max > 0, a_max, 1), 0)
         a = problem.direction_weights * direction_scale[..., None]
-        weighted = model * b[..., None]  # weight first: a weightless far point adds 0, not 0 * inf
-        weighted_measured = measured * b[..., None]
         direction_cross = np.swapaxes(problem.model_directions * a[..., None], -1, -2) @ problem.measured_directions
+        sums = _uniform_sums(model, measured) if uniform else _weighted_sums(model, measured, b)
+        count, model_sum, measured_sum, model_square, measured_square, cross = sums
         return cls(
-            point_weight=b.sum(axis=-1),
+            point_weight=np.broadcast_to(count, batch_shape).astype(float) if uniform else count,
             model_origin=np.asarray(model_origin, dtype=float),
             measured_origin=np.asarray(measured_origin, dtype=float),
             scale=np.asarray(scale, dtype=float),
-            model_sum=(np.swapaxes(model, -1, -2) @ b[..., None])[..., 0],
-            measured_sum=(np.swapaxes(measured, -1, -2) @ b[..., None])[..., 0],
-            model_square=np.einsum("...ni,...ni->...", weighted, model),
-            measured_square=np.einsum("...ni,...ni->...", weighted_measured, measured),
-            cross=np.swapaxes(weighted, -1, -2) @ measured,
+            model_sum=model_sum / np.asarray(linear)[..., None],
+            measured_sum=measured_sum / np.asarray(linear)[..., None],
+            model_square=model_square / quadratic,
+            measured_square=measured_square / quadratic,
+            cross=cross / np.asarray(quadratic)[..., None, None],
             point_share=np.asarray(point_share, dtype=float),
             direction_scale=np.asarray(direction_scale, dtype=float),
             direction_cross=direction_cross.reshape((*batch_shape, 3, 3)),
@@ -172,10 +186,40 @@ def _extent(points: np.ndarray, used: np.ndarray | None = None) -> np.ndarray:
     """max |coordinate| per problem (over the `used` points); NaN if any coordinate considered is NaN."""
     if points.shape[-2] == 0:
         return np.zeros(points.shape[:-2])
-    magnitude = np.abs(points).max(axis=-1)
-    if used is not None:
-        magnitude = np.where(used, magnitude, 0.0)
-    return magnitude.max(axis=-1)
+    if used is None:  # two flat reductions, no temporary array
+        return np.maximum(points.max(axis=(-2, -1)), -points.min(axis=(-2, -1)))
+    return np.where(used, np.abs(points).max(axis=-1), 0.0).max(axis=-1)
+
+
+def _uniform_sums(model: np.ndarray, measured: np.ndarray) -> tuple:
+    """(W, sum x0, sum x, sum |x0|^2, sum |x|^2, sum x0 x^T) with every weight 1: matrix products and dots."""
+    ones = _ones(model.shape[-2])
+    squares = (np.vdot(model, model), np.vdot(measured, measured)) if model.ndim == 2 else (
+        np.einsum("...ni,...ni->...", model, model), np.einsum("...ni,...ni->...", measured, measured))  # fmt: skip
+    return (float(model.shape[-2]), np.swapaxes(model, -1, -2) @ ones, np.swapaxes(measured, -1, -2) @ ones,
+            np.asarray(squares[0]), np.asarray(squares[1]), np.swapaxes(model, -1, -2) @ measured)  # fmt: skip
+
+
+def _weighted_sums(model: np.ndarray, measured: np.ndarray, b: np.ndarray) -> tuple:
+    """The same sums with weights b; each weight multiplies first, so a weightless far point adds 0, not 0 * inf."""
+    weighted = model * b[..., None]
+    weighted_measured = measured * b[..., None]
+    model_sum = (np.swapaxes(model, -1, -2) @ b[..., None])[..., 0]
+    measured_sum = (np.swapaxes(measured, -1, -2) @ b[..., None])[..., 0]
+    squares = np.einsum("...ni,...ni->...", weighted, model), np.einsum("...ni,...ni->...", weighted_measured, measured)
+    return b.sum(axis=-1), model_sum, measured_sum, *squares, np.swapaxes(weighted, -1, -2) @ measured
+
+
+_ONES = np.ones(0)
+
+
+def _ones(count: int) -> np.ndarray:
+    """A read-only vector of ones, shared between calls: sums as matrix-vector products need one."""
+    global _ONES
+    if len(_ONES) < count:
+        _ONES = np.ones(max(count, 2 * len(_ONES)))
+        _ONES.flags.writeable = False
+    return _ONES[:count]
 
 
 def _row(points: np.ndarray, index: np.ndarray) -> np.ndarray:
