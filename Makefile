@@ -33,7 +33,7 @@ check: setup
 	$(BIN)/rigidbench check
 
 reproduce: setup
-	$(BIN)/rigidbench reproduce
+	$(BIN)/rigidbench reproduce --out results --paper paper
 
 # Speed, with pytest-benchmark: every estimator beside its peers in one run (not part of `make test`).
 BENCH = $(BIN)/python -m pytest tests/benchmarks --benchmark-only -q

@@ -11,7 +11,15 @@ instead of returning a wrong answer.
 
 # The built-in estimators register themselves on import.
 from . import arun_svd, dq, faugeras_hebert, horn_orthonormal, horn_quaternion  # noqa: F401
-from .errors import DegenerateInputError, IllConditionedWarning, InvalidInputError, PluginUnavailableError
+from .errors import (
+    DegenerateInputError,
+    EstimatorContractError,
+    EstimatorError,
+    EstimatorShapeError,
+    IllConditionedWarning,
+    InvalidInputError,
+    PluginUnavailableError,
+)
 from .moments import Moments
 from .problem import Problem, validate
 from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register, unavailable
@@ -20,6 +28,9 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "DegenerateInputError",
     "Estimator",
+    "EstimatorContractError",
+    "EstimatorError",
+    "EstimatorShapeError",
     "IllConditionedWarning",
     "InvalidInputError",
     "Moments",

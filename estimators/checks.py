@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DegenerateInputError, InvalidInputError, PluginUnavailableError
+from .errors import DegenerateInputError, EstimatorShapeError, InvalidInputError, PluginUnavailableError
 from .geometry import apply, cost, random_rotations, rotation_error
 from .registry import Estimator, as_estimator, get, unavailable
 
@@ -40,12 +40,17 @@ _CAPABILITIES: dict[str, Callable[[Estimator], bool]] = {
     "no-weights": lambda e: not e.supports_weights,
     "joint-optimum": lambda e: e.supports_directions and e.joint_optimum,
 }
+FRAMEWORK: set[str] = set()
+"""Checks of what rigidbench itself guarantees before any estimator runs (input validation, the uniqueness checks,
+masks, copies): every estimator passes them, so they test the framework, not the plugin's own code."""
 
 
-def _check(*requires: str) -> Callable[[Check], Check]:
+def _check(*requires: str, framework: bool = False) -> Callable[[Check], Check]:
     def decorator(check: Check) -> Check:
         CHECKS.append(check)
         _REQUIREMENTS[check.__name__] = requires
+        if framework:
+            FRAMEWORK.add(check.__name__)
         return check
 
     return decorator
@@ -61,14 +66,27 @@ class CheckResult:
     check: str
     passed: bool
     detail: str = ""
+    run: bool = True  # False: not run, because an earlier check found the output contract broken
+
+    @property
+    def framework(self) -> bool:
+        return self.check in FRAMEWORK
 
 
 def run_checks(estimator: Estimator) -> list[CheckResult]:
-    """Run every applicable check; an unexpected exception counts as a failure, with its message."""
+    """Run every applicable check; an unexpected exception counts as a failure, with its message. An answer of the
+    wrong shape (`EstimatorShapeError`) stops the kit: every later check would fail the same way, and its one
+    message is the one to read."""
     results = []
-    for check in applicable_checks(estimator):
+    checks = applicable_checks(estimator)
+    for i, check in enumerate(checks):
         try:
             check(estimator)
+        except EstimatorShapeError as error:
+            results.append(CheckResult(check.__name__, False, f"{type(error).__name__}: {error}"))
+            reason = f"not run: {check.__name__} found answers of the wrong shape"
+            results += [CheckResult(c.__name__, False, reason, run=False) for c in checks[i + 1 :]]
+            break
         except Exception as error:
             results.append(CheckResult(check.__name__, False, f"{type(error).__name__}: {error}"))
         else:
@@ -393,7 +411,7 @@ def check_far_from_origin(estimator: Estimator) -> None:
     )
 
 
-@_check()
+@_check(framework=True)
 def check_does_not_modify_inputs(estimator: Estimator) -> None:
     # The caller's arrays are left untouched.
     scene = _scene(
@@ -405,7 +423,7 @@ def check_does_not_modify_inputs(estimator: Estimator) -> None:
         assert np.array_equal(original, scene.inputs[key]), f"estimate() modified {key}"
 
 
-@_check()
+@_check(framework=True)
 def check_accepts_array_likes(estimator: Estimator) -> None:
     # Nested lists and float32 arrays work like float64 arrays.
     scene = _scene(24, noise=0.1)
@@ -416,7 +434,7 @@ def check_accepts_array_likes(estimator: Estimator) -> None:
     _assert_transform_close(as_float32, expected, scene.scale, 1e-5, "float32 input")
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_nan(estimator: Estimator) -> None:
     # A NaN coordinate is an InvalidInputError naming the array, not a NaN transform.
     inputs = dict(_scene(25).inputs)
@@ -425,7 +443,7 @@ def check_rejects_nan(estimator: Estimator) -> None:
     _assert_raises(InvalidInputError, "measured_points", estimator, **inputs)
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_infinite(estimator: Estimator) -> None:
     # An infinite coordinate is an InvalidInputError naming the array.
     inputs = dict(_scene(26).inputs)
@@ -434,7 +452,7 @@ def check_rejects_infinite(estimator: Estimator) -> None:
     _assert_raises(InvalidInputError, "model_points", estimator, **inputs)
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_mismatched_counts(estimator: Estimator) -> None:
     # Model and measured point counts must match.
     inputs = _scene(27).inputs
@@ -447,7 +465,7 @@ def check_rejects_mismatched_counts(estimator: Estimator) -> None:
     )
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_wrong_shape(estimator: Estimator) -> None:
     # Points must be (..., N, 3): 2-D points and flat arrays are rejected.
     inputs = _scene(28).inputs
@@ -467,7 +485,7 @@ def check_rejects_wrong_shape(estimator: Estimator) -> None:
     )
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_unbroadcastable_batch(estimator: Estimator) -> None:
     # Batch dimensions that do not broadcast are an error, not a silent reshape.
     a, b = _scene(29, batch=(2,)).inputs, _scene(30, batch=(3,)).inputs
@@ -476,42 +494,42 @@ def check_rejects_unbroadcastable_batch(estimator: Estimator) -> None:
     )
 
 
-@_check("weights")
+@_check("weights", framework=True)
 def check_rejects_negative_weight(estimator: Estimator) -> None:
     # A negative weight is an InvalidInputError.
     inputs = dict(_scene(31).inputs, point_weights=np.r_[np.ones(11), -1.0])
     _assert_raises(InvalidInputError, "negative", estimator, **inputs)
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_all_zero_weights(estimator: Estimator) -> None:
     # All-zero weights leave nothing to fit: InvalidInputError.
     inputs = dict(_scene(32).inputs, point_weights=np.zeros(12))
     _assert_raises(InvalidInputError, "all zero", estimator, **inputs)
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_wrong_weight_shape(estimator: Estimator) -> None:
     # One weight per pair: a weight vector of the wrong length is rejected.
     inputs = dict(_scene(33).inputs, point_weights=np.ones(11))
     _assert_raises(InvalidInputError, "point_weights", estimator, **inputs)
 
 
-@_check("no-weights")
+@_check("no-weights", framework=True)
 def check_rejects_unequal_weights(estimator: Estimator) -> None:
     # An estimator that cannot weight pairs refuses unequal weights instead of ignoring them.
     inputs = dict(_scene(34).inputs, point_weights=np.linspace(1, 2, 12))
     _assert_raises(InvalidInputError, "weights", estimator, **inputs)
 
 
-@_check("points-only")
+@_check("points-only", framework=True)
 def check_rejects_directions(estimator: Estimator) -> None:
     # A points-only estimator refuses direction features instead of ignoring them.
     inputs = _scene(35, n_directions=3).inputs
     _assert_raises(InvalidInputError, "direction", estimator, **inputs)
 
 
-@_check("directions")
+@_check("directions", framework=True)
 def check_rejects_non_unit_direction(estimator: Estimator) -> None:
     # Directions must be unit vectors; a scaled one is rejected rather than renormalised silently.
     inputs = dict(_scene(36, n_directions=3).inputs)
@@ -519,7 +537,7 @@ def check_rejects_non_unit_direction(estimator: Estimator) -> None:
     _assert_raises(InvalidInputError, "unit", estimator, **inputs)
 
 
-@_check("directions")
+@_check("directions", framework=True)
 def check_rejects_unpaired_directions(estimator: Estimator) -> None:
     # Model directions without measured ones (or counts that differ) are rejected.
     inputs = _scene(37, n_directions=3).inputs
@@ -536,13 +554,13 @@ def check_rejects_unpaired_directions(estimator: Estimator) -> None:
     )
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_collinear_points(estimator: Estimator) -> None:
     # Collinear points leave the rotation about their line free: DegenerateInputError.
     _assert_raises(DegenerateInputError, "collinear", estimator, **_collinear_scene(38).inputs)
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_too_few_points(estimator: Estimator) -> None:
     # One or two points cannot fix a rotation: DegenerateInputError.
     inputs = _scene(39).inputs
@@ -556,7 +574,7 @@ def check_rejects_too_few_points(estimator: Estimator) -> None:
         )
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_coincident_points(estimator: Estimator) -> None:
     # Measured points that all coincide carry no rotation: DegenerateInputError.
     inputs = _scene(40).inputs
@@ -569,7 +587,7 @@ def check_rejects_coincident_points(estimator: Estimator) -> None:
     )
 
 
-@_check()
+@_check(framework=True)
 def check_reports_failing_batch_index(estimator: Estimator) -> None:
     # In a batch, the error names the index of the bad problem.
     inputs = dict(_scene(41, batch=(3, 4)).inputs)
@@ -607,7 +625,7 @@ def check_exact_with_one_extreme_weight(estimator: Estimator) -> None:
         _assert_transform_close(T, scene.T, scene.scale, EXACT, f"one weight of {weight:g}")
 
 
-@_check()
+@_check(framework=True)
 def check_invariant_to_scaling_the_coordinates(estimator: Estimator) -> None:
     # A well-shaped set is well posed at any size: coordinates scaled by 1e-100 .. 1e100 give the same rotation.
     scene = _scene(46, noise=0.0)
@@ -619,7 +637,7 @@ def check_invariant_to_scaling_the_coordinates(estimator: Estimator) -> None:
         )
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_rank_one_cross_covariance(estimator: Estimator) -> None:
     # Model and measured sets that each span a plane but whose cross-covariance has rank one leave a family of
     # rotations equally good, in any frame: DegenerateInputError, never one of them picked by rounding.
@@ -632,7 +650,7 @@ def check_rejects_rank_one_cross_covariance(estimator: Estimator) -> None:
                        measured_points=measured @ G.T)  # fmt: skip
 
 
-@_check()
+@_check(framework=True)
 def check_rejects_a_mirror_with_tied_singular_values(estimator: Estimator) -> None:
     # A reflected set whose cross-covariance has two equal smaller singular values has a circle of best proper
     # rotations (Umeyama 1991): DegenerateInputError, in any frame.
@@ -644,7 +662,7 @@ def check_rejects_a_mirror_with_tied_singular_values(estimator: Estimator) -> No
                        measured_points=(model * [1, 1, -1]) @ G.T)  # fmt: skip
 
 
-@_check()
+@_check(framework=True)
 def check_masked_features_are_left_out(estimator: Estimator) -> None:
     # A masked coordinate (numpy.ma) removes its pair: a masked outlier has no influence.
     scene = _scene(49, noise=0.0)
@@ -732,3 +750,27 @@ def _constrained_rotation(a1: np.ndarray, a2: np.ndarray, b1: np.ndarray, b2: np
         return np.column_stack([x, np.cross(z, x), z])
 
     return frame(a1, a2) @ frame(b1, b2).T
+
+
+# --- rotations where closed forms break -----------------------------------------------------------------------
+
+
+@_check()
+def check_exact_at_half_turns_and_tiny_rotations(estimator: Estimator) -> None:
+    # Exactly and nearly half a turn (the quaternion's scalar part 0, Gibbs vectors infinite), about random axes and
+    # about axes at and near the coordinate axes, and rotations of 1e-9 rad and none: noise-free data give back the
+    # truth, one problem at a time as in a batch.
+    from .geometry import homogeneous, rotation_about
+
+    rng = np.random.default_rng(52)
+    axes = [*rng.standard_normal((3, 3)), *np.eye(3), [1.0, 1e-9, 0.0], [1e-9, 1.0, 1e-9], [0.0, 1e-6, 1.0]]
+    angles = [np.pi, np.pi - 1e-9, np.pi - 1e-6, np.pi - 1e-3, 1e-9, 1e-6, 0.0]
+    T = np.stack([homogeneous(rotation_about(a, t), rng.uniform(-1, 1, 3)) for a in axes for t in angles])
+    model = rng.uniform(-1, 1, (len(T), 12, 3))
+    measured = apply(T, model)
+    batch = estimator.estimate(model, measured)
+    for i, (axis, angle) in enumerate((a, t) for a in axes for t in angles):
+        what = f"{np.degrees(angle):.9g} deg about {np.round(axis, 9).tolist()}"
+        _assert_transform_close(batch[i], T[i], 2.0, EXACT, f"{what}, in a batch")
+        if angle > 3:  # the half turns one at a time too: single calls may take another path
+            _assert_transform_close(estimator.estimate(model[i], measured[i]), T[i], 2.0, EXACT, what)

@@ -1,4 +1,5 @@
-"""The two errors every estimator raises instead of returning a wrong answer."""
+"""The errors of estimators: the two a caller acts on (bad input, degenerate input) and those of an estimator's own
+failure."""
 
 
 class InvalidInputError(ValueError):
@@ -12,6 +13,20 @@ class DegenerateInputError(ValueError):
 class IllConditionedWarning(RuntimeWarning):
     """An estimate returned on request (`on_degenerate="warn"`) although the data fix its rotation only poorly;
     the message states the precision they allow."""
+
+
+class EstimatorError(RuntimeError):
+    """An estimator failed in its own code: not the caller's input, but a bug or a limit of the estimator. The
+    message names the estimator and the package it comes from; the original exception is chained (`__cause__`)."""
+
+
+class EstimatorContractError(EstimatorError):
+    """An estimator returned something other than the contract's transforms: shape (..., 4, 4) matching the
+    batch, finite, bottom row (0, 0, 0, 1), a proper rotation."""
+
+
+class EstimatorShapeError(EstimatorContractError):
+    """An estimator returned something that is not one 4x4 array per problem: every call will fail alike."""
 
 
 class PluginUnavailableError(ImportError):

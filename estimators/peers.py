@@ -9,7 +9,7 @@ one call: each plugin loops over the problems of a batch, which the benchmarks a
 
 import numpy as np
 
-from .errors import PluginUnavailableError
+from .errors import DegenerateInputError, PluginUnavailableError
 from .geometry import homogeneous
 
 
@@ -95,13 +95,17 @@ class EvoUmeyama:
 
     def __init__(self) -> None:
         try:
-            from evo.core.geometry import umeyama_alignment
+            from evo.core.geometry import GeometryException, umeyama_alignment
         except ImportError as error:
             raise PluginUnavailableError(f"evo is not installed ({error}); pip install evo") from error
-        self._umeyama = umeyama_alignment
+        self._umeyama, self._refusal = umeyama_alignment, GeometryException
 
     def _fit(self, model: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        R, t, _ = self._umeyama(model.T, measured.T, with_scale=False)
+        try:
+            R, t, _ = self._umeyama(model.T, measured.T, with_scale=False)
+        except self._refusal as error:
+            # evo's own refusal: its rank test compares singular values with machine epsilon in absolute terms.
+            raise DegenerateInputError(f"evo's umeyama_alignment refuses the problem: {error}") from None
         return homogeneous(R, t)
 
     def estimate(self, model_points, measured_points, **_) -> np.ndarray:

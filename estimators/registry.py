@@ -16,11 +16,26 @@ from typing import Any, Literal
 import numpy as np
 
 from .conditioning import OnDegenerate, require_determined
-from .errors import InvalidInputError, PluginUnavailableError
+from .errors import (
+    DegenerateInputError,
+    EstimatorContractError,
+    EstimatorError,
+    EstimatorShapeError,
+    InvalidInputError,
+    PluginUnavailableError,
+)
 from .geometry import from_reference_frames
 from .problem import Problem, validate
 
 ENTRY_POINT_GROUP = "rigidbench.estimators"
+BUILT_IN_PACKAGE = __name__.rsplit(".", 1)[0]
+
+
+def _own_version() -> str:
+    try:
+        return metadata.version("rigidbench")
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return "source"
 
 
 @dataclass(frozen=True)
@@ -41,6 +56,14 @@ class Estimator:
     supports_weights: bool = True
     joint_optimum: bool = True
     origin: str = ""
+    package: str = ""  # the distribution it comes from, and its version
+    version: str = ""
+
+    @property
+    def label(self) -> str:
+        """'estimator NAME (package PACKAGE VERSION)', for messages about its own failures."""
+        source = f" (package {self.package} {self.version})".replace(" )", ")") if self.package else f" ({self.origin})"
+        return f"estimator {self.name!r}{source}"
 
     def estimate(
         self,
@@ -76,9 +99,11 @@ class Estimator:
         return self.solve(problem)
 
     def solve(self, problem: Problem) -> np.ndarray:
-        """Call the solver on an already validated problem."""
+        """Call the solver on an already validated problem (no uniqueness check), holding it to the output
+        contract: an exception of its own is an EstimatorError naming it, a malformed answer an
+        EstimatorContractError."""
         if self.takes == "moments":
-            return self.solver(problem.moments)
+            return self._checked(self._call(problem.moments), problem.batch_shape)
         # Array solvers see the problem in the moments' frame: about a reference point of each cloud, scaled to
         # unit extent, weights at most 1 (see `Moments`); their answer is mapped back. So every plugin inherits
         # the built-ins' range of scales, and none sees a coordinate its squares could overflow.
@@ -95,16 +120,55 @@ class Estimator:
                 "measured_directions": problem.measured_directions,
                 "direction_weights": np.minimum(problem.direction_weights * relative[..., None], 1e300),
             }
-        T = np.asarray(
-            self.solver(
-                (problem.model_points - m.model_origin[..., None, :]) / scale,
-                (problem.measured_points - m.measured_origin[..., None, :]) / scale,
-                point_weights=b,
-                **directions,
-            ),
-            dtype=float,
+        T = self._call(
+            (problem.model_points - m.model_origin[..., None, :]) / scale,
+            (problem.measured_points - m.measured_origin[..., None, :]) / scale,
+            point_weights=b,
+            **directions,
         )
-        return from_reference_frames(T, m.model_origin, m.measured_origin, unit)
+        return from_reference_frames(self._checked(T, problem.batch_shape), m.model_origin, m.measured_origin, unit)
+
+    def _call(self, *args, **kwargs) -> Any:
+        try:
+            return self.solver(*args, **kwargs)
+        except (InvalidInputError, DegenerateInputError):
+            raise  # the estimator's own refusal, in the contract's terms
+        except Exception as error:
+            raise EstimatorError(f"{self.label} failed: {type(error).__name__}: {error}") from error
+
+    def _checked(self, T: Any, batch_shape: tuple[int, ...]) -> np.ndarray:
+        """T as float64 if it keeps the output contract; EstimatorContractError saying how it does not."""
+        try:
+            T = np.asarray(T, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise EstimatorShapeError(f"{self.label} returned {type(T).__name__}, not an array: {error}") from None
+        expected = (*batch_shape, 4, 4)
+        if T.shape != expected:
+            raise EstimatorShapeError(
+                f"{self.label} returned an array of shape {T.shape}; the contract is {expected}: one 4x4 transform "
+                f"per problem of the batch"
+            )
+        problem = None
+        if not np.isfinite(T).all():
+            problem = "non-finite entries"
+        elif (T[..., 3, :] != _BOTTOM_ROW).any():
+            problem = "a bottom row other than (0, 0, 0, 1)"
+        else:
+            R = T[..., :3, :3]
+            off = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
+            if (off > ROTATION_TOLERANCE).any():
+                problem = f"a rotation block that is not orthonormal (R^T R - I up to {off.max():.2g})"
+            elif (np.linalg.det(R) < 0).any():
+                problem = "a reflection (det R = -1) instead of a rotation"
+        if problem:
+            raise EstimatorContractError(f"{self.label} returned a transform with {problem}")
+        return T
+
+
+_BOTTOM_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+ROTATION_TOLERANCE = 1e-6
+"""How far R^T R may be from the identity in a returned transform: single precision's rounding passes, a rotation
+that is not one (scaled, sheared, unnormalised) does not."""
 
 
 class _Registry:
@@ -127,11 +191,23 @@ class _Registry:
         self._entry_points_loaded = True
         for entry_point in metadata.entry_points(group=ENTRY_POINT_GROUP):
             origin = f"entry point {entry_point.name!r} = {entry_point.value}"
+            package = version = ""
             if entry_point.dist is not None:
-                origin += f" (package {entry_point.dist.name})"
+                package, version = entry_point.dist.name, entry_point.dist.version
+                origin += f" (package {package})"
+            existing = self._estimators.get(entry_point.name)
+            if existing is not None:  # the first (a built-in, which registers on import) keeps its name
+                warnings.warn(
+                    f"rigidbench: skipping estimator plugin {origin}: the name {entry_point.name!r} is taken by "
+                    f"{existing.origin}; rename the entry point in the plugin's pyproject.toml "
+                    f'([project.entry-points."{ENTRY_POINT_GROUP}"])',
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+                continue
             try:
                 target = entry_point.load()
-                estimator = as_estimator(target, entry_point.name, origin=origin)
+                estimator = as_estimator(target, entry_point.name, origin=origin, package=package, version=version)
             except PluginUnavailableError as error:
                 self.unavailable[entry_point.name] = str(error)
                 continue
@@ -178,7 +254,9 @@ def _first_docstring_line(target: Any) -> str:
     return doc.strip().splitlines()[0] if doc.strip() else ""
 
 
-def as_estimator(target: Any, name: str, *, origin: str, **metadata_overrides: Any) -> Estimator:
+def as_estimator(
+    target: Any, name: str, *, origin: str, package: str = "", version: str = "", **metadata_overrides: Any
+) -> Estimator:
     """Wrap an estimator instance, a class or factory (called with no arguments) or a plain function.
 
     Metadata comes from keyword overrides first, then from attributes of the object (`summary`, `reference`,
@@ -186,7 +264,7 @@ def as_estimator(target: Any, name: str, *, origin: str, **metadata_overrides: A
     of the docstring as summary, points only, weights supported.
     """
     if isinstance(target, Estimator):
-        return dataclasses.replace(target, name=name, origin=origin)
+        return dataclasses.replace(target, name=name, origin=origin, package=package, version=version)
     if inspect.isclass(target) or (callable(target) and _is_factory(target)):
         target = target()
     if hasattr(target, "estimate"):
@@ -213,6 +291,8 @@ def as_estimator(target: Any, name: str, *, origin: str, **metadata_overrides: A
         takes=attribute("takes", "arrays"),
         solver=solver,
         origin=origin,
+        package=package,
+        version=version,
     )
 
 
@@ -225,7 +305,9 @@ def register(name: str, **metadata_overrides: Any) -> Callable[[Any], Any]:
 
     def decorator(target: Any) -> Any:
         origin = f"{target.__module__}.{getattr(target, '__qualname__', name)}"
-        REGISTRY.add(as_estimator(target, name, origin=origin, **metadata_overrides))
+        package = target.__module__.split(".")[0]
+        package, version = ("rigidbench", _own_version()) if package == BUILT_IN_PACKAGE else (package, "")
+        REGISTRY.add(as_estimator(target, name, origin=origin, package=package, version=version, **metadata_overrides))
         return target
 
     return decorator
@@ -247,9 +329,12 @@ def get(name: str) -> Estimator:
     return REGISTRY.get(name)
 
 
-BUILT_IN_PACKAGE = __name__.rsplit(".", 1)[0]
-
-
 def builtin_names() -> list[str]:
     """The sorted names of the estimators this package registers itself (not its peers, not plugins)."""
     return sorted(n for n in names() if REGISTRY.get(n).origin.startswith(f"{BUILT_IN_PACKAGE}."))
+
+
+def bundled_names() -> list[str]:
+    """The built-ins and the peers this package registers through its own entry points: what the committed
+    experiments run and the suite's tests check, whatever plugins are installed beside."""
+    return sorted(n for n in names() if REGISTRY.get(n).package == "rigidbench")

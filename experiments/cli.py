@@ -4,6 +4,7 @@ import argparse
 import signal
 import sys
 import threading
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,15 +26,27 @@ def _list(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     selected = args.names or estimators.names()
-    failed = []
+    failed, not_run = [], 0
     for name in selected:
-        for result in run_checks(estimators.get(name)):
+        results = run_checks(estimators.get(name))
+        for result in results:
+            if not result.run:
+                not_run += 1
+                continue
             status = "PASS" if result.passed else "FAIL"
-            print(f"{status} {name} {result.check}" + (f": {result.detail}" if result.detail else ""))
+            scope = " [framework]" if result.framework else ""
+            print(f"{status} {name} {result.check}{scope}" + (f": {result.detail}" if result.detail else ""))
             if not result.passed:
                 failed.append(f"{name} {result.check}")
-    if failed:
-        print(f"\n{len(failed)} check(s) failed: " + ", ".join(failed), file=sys.stderr)
+        skipped = [r for r in results if not r.run]
+        if skipped:
+            print(f"NOT RUN {name}: {len(skipped)} more check(s); {skipped[0].detail.removeprefix('not run: ')}")
+    print(
+        "\n[framework] marks checks of what rigidbench guarantees before any estimator runs (validation, the "
+        "uniqueness checks, masks); the others exercise the estimators' own code"
+    )
+    if failed or not_run:
+        print(f"\n{len(failed)} check(s) failed, {not_run} not run: " + ", ".join(failed), file=sys.stderr)
         return 1
     print(f"\nall checks passed for {', '.join(selected)}")
     return 0
@@ -43,7 +56,8 @@ def _run(args: argparse.Namespace) -> int:
     from . import config, runner
     from .datasets import MissingDataError
 
-    experiment = config.load(args.config)
+    overrides = {"estimators": args.estimators} if args.estimators else None
+    experiment = config.load(args.config, overrides=overrides)
     try:
         written = runner.run(experiment, args.out, args.data_dir)
     except MissingDataError as error:
@@ -54,10 +68,18 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _reproduce(args: argparse.Namespace) -> int:
-    from . import runner
+def _names(text: str) -> list[str]:
+    return [name.strip() for name in text.split(",") if name.strip()]
 
-    written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir)
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from . import config, runner
+
+    experiments = None
+    if args.estimators:
+        overrides = {"estimators": args.estimators}
+        experiments = [config.load(path, overrides=overrides) for path in config.config_paths(config.CONFIG_DIR)]
+    written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir, experiments=experiments)
     for path in written:
         print(f"wrote {path}")
     for message in skipped:
@@ -83,6 +105,19 @@ def _diff(args: argparse.Namespace) -> int:
         return 1
     print(f"results agree ({len(drifts)} loose timing difference(s) noted)" if drifts else "results agree")
     return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import AGAINST, CONFIGS, evaluate
+
+    against, configs = tuple(args.against or AGAINST), tuple(args.experiments or CONFIGS)
+    result = evaluate(args.name, args.out, against, configs, data_dir=args.data_dir)
+    for path in result.files:
+        print(f"wrote {path}")
+    failing = [r.check for r in result.checks if not r.passed]
+    print(f"{args.name}: {len(result.checks) - len(failing)} of {len(result.checks)} checks pass; report card "
+          f"{args.out / 'paper' / 'report.md'}")  # fmt: skip
+    return 1 if failing else 0
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -118,6 +153,9 @@ def _bench_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_OUT = Path("rigidbench-results")
+"""Where run and reproduce write unless told: never into the committed results/ by default."""
+
 DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shared/data beside the project)"
 
 
@@ -131,16 +169,18 @@ def parser() -> argparse.ArgumentParser:
 
     from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 
+    out_help = f"results folder (default: ./{DEFAULT_OUT}; the committed results/ only when named)"
+    estimators_help = "comma-separated estimators instead of the config's list (a plugin beside built-ins, say)"
     run = commands.add_parser("run", help="run one experiment config")
     run.add_argument("config", type=Path, help="an experiments/configs/*.toml file")
-    run.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
+    run.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
+    run.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     run.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     run.set_defaults(run=_run)
-    reproduce = commands.add_parser("reproduce", help="run every config, then regenerate the figures and report")
-    reproduce.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
-    reproduce.add_argument(
-        "--paper", type=Path, default=None, help="report folder (default: paper/, or OUT/paper when --out is given)"
-    )
+    reproduce = commands.add_parser("reproduce", help="run every config, then write the report and its figures")
+    reproduce.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
+    reproduce.add_argument("--paper", type=Path, default=None, help="report folder (default: OUT/paper)")
+    reproduce.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     reproduce.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     reproduce.set_defaults(run=_reproduce)
     diff = commands.add_parser("diff", help="compare two results folders within the configs' tolerances")
@@ -158,6 +198,15 @@ def parser() -> argparse.ArgumentParser:
         help="compare the experiments whose configs EXPECTED_DIR's provenance records, instead of --configs",
     )
     diff.set_defaults(run=_diff)
+    evaluate = commands.add_parser("evaluate", help="an estimator through the kit and the experiments, with a card")
+    evaluate.add_argument("name", metavar="NAME", help="a registered estimator (a plugin, say)")
+    evaluate.add_argument("--against", type=_names, default=None, help="default: evaluate.AGAINST (dq, arun-svd)")
+    evaluate.add_argument(
+        "--experiments", type=_names, default=None, help="configs to run (default: evaluate.CONFIGS, no data needed)"
+    )
+    evaluate.add_argument("--out", type=Path, default=Path("rigidbench-evaluation"), help="default: %(default)s")
+    evaluate.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
+    evaluate.set_defaults(run=_evaluate)
     report = commands.add_parser("report", help="write the report and its figures from a results folder (no runs)")
     report.add_argument("--results", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
     report.add_argument("--out", type=Path, default=PAPER_DIR / "report.md", help="default: paper/report.md")
@@ -200,6 +249,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",
               file=sys.stderr)  # fmt: skip
         return 2
+    except estimators.EstimatorError as error:  # an estimator's own failure: its bug, with the traceback to fix it
+        traceback.print_exception(error, file=sys.stderr)
+        print(f"rigidbench: {error}", file=sys.stderr)
+        return 3
     except KeyError as error:  # unknown estimator: the message lists the available ones
         print(f"rigidbench: {error.args[0]}", file=sys.stderr)
         return 2

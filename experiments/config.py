@@ -340,8 +340,13 @@ def _merged(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
 
 def all_configs(directory: Path = CONFIG_DIR) -> list[Experiment]:
     """Every experiment config in `directory`, sorted by name; a missing or empty folder is a ConfigError."""
+    return [load(p) for p in config_paths(directory)]
+
+
+def config_paths(directory: Path = CONFIG_DIR) -> list[Path]:
+    """The config files in `directory`, sorted by name; a missing or empty folder is a ConfigError."""
     directory = Path(directory)
     paths = sorted(directory.glob("*.toml")) if directory.is_dir() else []
     if not paths:
         raise ConfigError(directory, "", "a folder holding experiment configs (*.toml)")
-    return [load(p) for p in paths]
+    return paths

@@ -73,6 +73,7 @@ def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, An
         "git_dirty": _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!results", ":!paper")
         not in ("", "unknown"),
         "packages": {package: _installed(package) for package in PACKAGES},
+        "estimators": _estimator_sources(experiment),
         "environment": environment(),
         "machine": {
             "python": platform.python_version(),
@@ -82,6 +83,21 @@ def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, An
         },
         "config": experiment.as_dict(),
     }
+
+
+def _estimator_sources(experiment: Experiment) -> dict[str, dict[str, str]]:
+    """Where each estimator of the experiment comes from: its package and version, and its registration."""
+    import estimators
+
+    names = estimators.names() if experiment.estimators == "all" else experiment.estimators
+    sources = {}
+    for name in names:
+        try:
+            estimator = estimators.get(name)
+        except KeyError:
+            continue
+        sources[name] = {"package": estimator.package, "version": estimator.version, "origin": estimator.origin}
+    return sources
 
 
 def provenance_name(experiment: Experiment) -> str:
@@ -172,9 +188,20 @@ def _same(expected: Any, actual: Any) -> bool:
     return both_nan or expected == actual
 
 
-def diff_table(expected_path: Path, actual_path: Path, output: Output) -> list[Drift]:
-    """Identifier columns exactly, numeric columns within the output's tolerances, every drifting cell."""
+def diff_table(
+    expected_path: Path, actual_path: Path, output: Output, estimators: set[str] | None = None
+) -> list[Drift]:
+    """Identifier columns exactly, numeric columns within the output's tolerances, every drifting cell.
+
+    With `estimators`, only the rows of those estimators are compared, and only those present in both tables (a
+    run with other estimators beside them has other comparison rows).
+    """
     expected, actual = _read_csv(expected_path), _read_csv(actual_path)
+    if estimators is not None and "estimator" in expected.columns:
+        expected = expected[expected.estimator.isin(estimators)]
+        actual = actual[actual.estimator.isin(estimators)]
+        keys = [k for k in output.identifiers if k in expected.columns]
+        expected = expected.merge(actual[keys], on=keys).reset_index(drop=True)
     file = output.file
     drifts = []
     if list(expected.columns) != list(actual.columns):

@@ -45,7 +45,7 @@ def tables(experiment: Experiment, names: list[str], data_dir: Path | None = Non
     return {role: pd.DataFrame(rows[role], columns=list(columns)) for role, columns in kind.tables.items()}
 
 
-def run(experiment: Experiment, out_dir: Path = RESULTS_DIR, data_dir: Path | None = None) -> list[Path]:
+def run(experiment: Experiment, out_dir: Path, data_dir: Path | None = None) -> list[Path]:
     """Run one experiment; publish its tables and provenance into `out_dir` as one set.
 
     Registration experiments read scans from `data_dir` (see `datasets.data_dir`) and raise MissingDataError,
@@ -58,7 +58,7 @@ def run(experiment: Experiment, out_dir: Path = RESULTS_DIR, data_dir: Path | No
 
 
 def reproduce(
-    out_dir: Path = RESULTS_DIR,
+    out_dir: Path,
     paper_dir: Path | None = None,
     config_dir: Path = CONFIG_DIR,
     data_dir: Path | None = None,

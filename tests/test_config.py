@@ -1,5 +1,6 @@
 """Config validation: every rejection names the file, the key and what was expected."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -7,6 +8,11 @@ import pytest
 from experiments.config import CONFIG_DIR, ConfigError, all_configs, load
 
 TABLE3 = (CONFIG_DIR / "table3.toml").read_text()
+
+
+def _estimators(text: str, value: str) -> str:
+    """The config text with its estimators line set to `value`."""
+    return re.sub(r"(?m)^estimators = .*$", f"estimators = {value}", text)
 
 
 def _write(tmp_path: Path, text: str, name: str = "table3") -> Path:
@@ -56,7 +62,7 @@ identifiers = ["estimator"]
         (lambda t: t.replace('name = "table3"', 'name = "other"'), "name", "the file's own name"),
         (lambda t: t.replace('name = "table3"\n', ""), "name", "the key is required"),
         (lambda t: t.replace("schema_version = 1", "schema_version = 2"), "schema_version", "schema version 1"),
-        (lambda t: t.replace('estimators = "all"', "estimators = 3"), "estimators", "a list of a string"),
+        (lambda t: _estimators(t, "3"), "estimators", "a list of a string"),
         (lambda t: t.replace("[outputs.agreement]", "[outputs.extra]"), "outputs", "[outputs.sd], [outputs.agreement]"),
         (lambda t: t.replace('file = "table3.csv"', 'file = "table3.txt"'), "outputs.sd.file", "ending in .csv"),
         (
@@ -83,9 +89,9 @@ identifiers = ["estimator"]
             "a finite number",
         ),
         # Estimator lists.
-        (lambda t: t.replace('estimators = "all"', "estimators = []"), "estimators", "at least one estimator"),
+        (lambda t: _estimators(t, "[]"), "estimators", "at least one estimator"),
         (
-            lambda t: t.replace('estimators = "all"', 'estimators = ["dq", "arun-svd", "dq"]'),
+            lambda t: _estimators(t, '["dq", "arun-svd", "dq"]'),
             "estimators",
             "listed more than once: dq",
         ),
@@ -146,7 +152,7 @@ def test_invalid_toml_and_missing_file(tmp_path):
 def test_unknown_estimator_is_a_config_error(tmp_path):
     from experiments.runner import estimator_names
 
-    experiment = load(_write(tmp_path, TABLE3.replace('estimators = "all"', 'estimators = ["dq", "nope"]')))
+    experiment = load(_write(tmp_path, _estimators(TABLE3, '["dq", "nope"]')))
     with pytest.raises(ConfigError, match=r"\[estimators\] expected registered names: arun-svd.*got \['nope'\]"):
         estimator_names(experiment)
 

@@ -6,16 +6,16 @@ import pytest
 import estimators
 from estimators import PluginUnavailableError
 from estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
-from estimators.registry import Estimator, as_estimator
+from estimators.registry import Estimator, as_estimator, bundled_names
 
 
-@parametrize_with_checks(estimators.names())
+@parametrize_with_checks(bundled_names())
 def test_conformance(estimator, check):
     check(estimator)
 
 
 def test_every_check_runs_on_some_built_in():
-    covered = {check.__name__ for name in estimators.names() for check in applicable_checks(estimators.get(name))}
+    covered = {check.__name__ for name in bundled_names() for check in applicable_checks(estimators.get(name))}
     assert covered >= {c.__name__ for c in CHECKS} - {"check_rejects_directions", "check_rejects_unequal_weights"}
 
 

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 import estimators
+from estimators.registry import bundled_names
 from experiments import results, runner
 from experiments.cli import main
 from experiments.config import CONFIG_DIR, Experiment, all_configs, load
@@ -47,9 +48,7 @@ def test_table3_has_a_row_per_estimator_and_size(reproduced):
     table = pd.read_csv(reproduced / "table3.csv")
     assert list(table.columns[:6]) == ["estimator", "n_points", "sd_x", "sd_y", "sd_z", "sd_theta_deg"]
     assert {"pooled_sd_x", "pooled_sd_theta_deg"} <= set(table.columns)
-    assert set(zip(table.estimator, table.n_points, strict=True)) == {
-        (e, n) for e in estimators.names() for n in (5, 30)
-    }
+    assert set(zip(table.estimator, table.n_points, strict=True)) == {(e, n) for e in bundled_names() for n in (5, 30)}
     assert (table.filter(like="sd_") > 0).all().all()
 
 
@@ -326,7 +325,7 @@ def test_committed_results_cover_every_config():
 def test_noise_sweep_covers_every_estimator_and_cell(reproduced):
     errors = pd.read_csv(reproduced / "noise.csv")
     cells = errors.groupby(["scene", "noise_kind", "n_points", "noise"]).estimator.apply(set)
-    assert len(cells) == 2 * 2 * 2 * 3 and all(names == set(estimators.names()) for names in cells)
+    assert len(cells) == 2 * 2 * 2 * 3 and all(names == set(bundled_names()) for names in cells)
     assert (errors[errors.noise == 0].median_rotation_deg < 1e-11).all()
     noisy = errors[errors.noise == 1e-2].groupby(["scene", "noise_kind", "n_points"]).median_rotation_deg
     assert (noisy.agg(lambda v: v.max() / v.min() - 1) < 1e-6).all()  # same answers on the same draws
@@ -334,7 +333,7 @@ def test_noise_sweep_covers_every_estimator_and_cell(reproduced):
 
 def test_noise_paired_comparisons(reproduced):
     paired = pd.read_csv(reproduced / "noise_paired.csv")
-    assert set(paired.estimator) == set(estimators.names()) - {"arun-svd"} and (paired.reference == "arun-svd").all()
+    assert set(paired.estimator) == set(bundled_names()) - {"arun-svd"} and (paired.reference == "arun-svd").all()
     assert (paired.ci_low_deg <= paired.median_rotation_difference_deg).all()
     assert (paired.median_rotation_difference_deg <= paired.ci_high_deg).all()
     assert paired[paired.noise == 1e-2].equivalent.all()
@@ -387,10 +386,10 @@ def test_classification_of_outcomes():
 
 def test_mixed_features_rows_and_comparisons(reproduced):
     errors = pd.read_csv(reproduced / "mixed.csv")
-    with_directions = {n for n in estimators.names() if estimators.get(n).supports_directions}
+    with_directions = {n for n in bundled_names() if estimators.get(n).supports_directions}
     both = errors[errors.features == "both"]
     assert set(both.estimator) == with_directions and set(both.direction_weight) == {1.0, 10000.0}
-    assert set(errors[errors.features == "points"].estimator) == set(estimators.names())
+    assert set(errors[errors.features == "points"].estimator) == set(bundled_names())
     paired = pd.read_csv(reproduced / "mixed_paired.csv")
     assert set(paired.comparison) == {"directions against points only", "joint against separate"}
     at_likelihood = paired[(paired.direction_weight == 10000.0) & (paired.metric == "rotation_deg")]

@@ -9,8 +9,9 @@ import estimators
 from estimators import DegenerateInputError, IllConditionedWarning, InvalidInputError, dualquat
 from estimators.conditioning import MAX_IMPRECISION
 from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from estimators.registry import bundled_names
 
-NAMES = estimators.names()
+NAMES = bundled_names()
 
 
 def _sweep(seed: int, count: int):

@@ -6,6 +6,7 @@ import pytest
 import estimators
 from estimators import InvalidInputError
 from estimators.geometry import apply, homogeneous, pose_errors, rotation_about
+from estimators.registry import bundled_names
 from experiments import datasets, frontends
 from experiments.config import load
 from experiments.frontends import CorrespondenceError
@@ -35,7 +36,7 @@ def test_front_end_names():
 
 
 @pytest.mark.parametrize("frontend", ["kdtree", "open3d", "kiss-icp"])
-@pytest.mark.parametrize("estimator", estimators.names())
+@pytest.mark.parametrize("estimator", bundled_names())
 def test_every_estimator_in_every_front_end(small_pair, frontend, estimator):
     pair, start = small_pair
     result = frontends.align(pair.source, pair.target, estimator=estimator, frontend=frontend, init=start, voxel=8.0)
@@ -148,7 +149,7 @@ def _real(loader):
         pytest.skip(str(error))
 
 
-POINT_TO_POINT = [n for n in estimators.names()]
+POINT_TO_POINT = [n for n in bundled_names()]
 
 
 @pytest.mark.parametrize("estimator", POINT_TO_POINT)

@@ -147,12 +147,20 @@ def test_broken_plugin_warns_once_and_the_others_keep_working(fresh_registry, pl
     assert "'broken'" in messages[0] and "not installed" in messages[0]
 
 
-def test_plugin_claiming_a_built_in_name_is_an_error(fresh_registry, plugin_module):
+def test_plugin_claiming_a_built_in_name_is_skipped_and_the_built_in_kept(fresh_registry, plugin_module):
     _fresh, plugins = fresh_registry
     estimators.register("dq", reference="r")(_plain_fit)
     plugins["dq"] = "fake_plugins:Fit"
-    with pytest.raises(ValueError, match=r"'dq': .*_plain_fit and entry point 'dq' = fake_plugins:Fit"):
-        estimators.names()
+    plugins["other"] = "fake_plugins:Fit"
+    with pytest.warns(RuntimeWarning, match=r"entry point 'dq' = fake_plugins:Fit.*taken by .*_plain_fit; rename"):
+        assert estimators.names() == ["dq", "other"]  # the rest loaded: never a partial registry
+    assert estimators.get("dq").solver is _plain_fit
+
+
+def test_two_in_tree_estimators_claiming_one_name_is_an_error(fresh_registry):
+    estimators.register("same", reference="r")(_plain_fit)
+    with pytest.raises(ValueError, match=r"two estimators claim the name 'same'"):
+        estimators.register("same", reference="r")(_plain_fit)
 
 
 def test_plugin_whose_library_is_missing_is_skipped_quietly(fresh_registry, tmp_path, monkeypatch):

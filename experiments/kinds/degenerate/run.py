@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 import estimators
+from estimators import EstimatorError
 from estimators.conditioning import MAX_IMPRECISION
 from estimators.geometry import apply, cost, rotation_error_deg
 
@@ -81,7 +82,8 @@ def _solve_each(name: str, guarded: bool, model: np.ndarray, measured: np.ndarra
                 transforms[i] = once(model[i], measured[i])
             errors.append("" if np.isfinite(transforms[i]).all() else "non-finite result")
         except Exception as error:  # a raw solver may fail any way it likes; the study records how
-            errors.append(type(error).__name__)
+            cause = error.__cause__ if isinstance(error, EstimatorError) and error.__cause__ else error
+            errors.append(type(cause).__name__)
     return transforms, errors
 
 

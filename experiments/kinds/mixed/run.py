@@ -26,9 +26,9 @@ def _directions(rng: np.random.Generator, count: int, draws: int) -> np.ndarray:
     return features[chosen]
 
 
-def _row(cell: dict, name: str, features: str, weight: float, rotation, translation) -> dict:
+def _row(cell: dict, name: str, features: str, weight: float, errors: tuple, outcomes: list[str]) -> dict:
     row = {"direction_weight": weight, "estimator": name, "features": features}
-    return cell | row | trials.error_statistics(rotation, translation)
+    return cell | row | trials.error_statistics(*errors, outcomes)
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
@@ -52,20 +52,17 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     cell = {"n_points": n, "n_directions": m}
     errors, rotations = {}, {}
     for name in names:
-        T, _ = trials.estimate_each(name, model_points=points, measured_points=measured)
+        T, outcomes = trials.estimate_each(name, model_points=points, measured_points=measured)
         errors[name, "points", 0.0], rotations[name, "points", 0.0] = trials.errors(T, T_true, 1.0), T[:, :3, :3]
-        rows.append(_row(cell, name, "points", 0.0, *errors[name, "points", 0.0]))
+        rows.append(_row(cell, name, "points", 0.0, errors[name, "points", 0.0], outcomes))
     for weight in study.direction_weights:
         inputs = {"model_points": points, "measured_points": measured, "model_directions": directions,
                   "measured_directions": measured_directions,
                   "direction_weights": np.full((study.trials, m), weight)}  # fmt: skip
         for name in with_directions:
-            T, _ = trials.estimate_each(name, **inputs)
-            errors[name, "both", weight], rotations[name, "both", weight] = (
-                trials.errors(T, T_true, 1.0),
-                T[:, :3, :3],
-            )
-            rows.append(_row(cell, name, "both", weight, *errors[name, "both", weight]))
+            T, outcomes = trials.estimate_each(name, **inputs)
+            errors[name, "both", weight], rotations[name, "both", weight] = trials.errors(T, T_true, 1.0), T[:, :3, :3]
+            rows.append(_row(cell, name, "both", weight, errors[name, "both", weight], outcomes))
         comparisons = [("directions against points only", JOINT, (JOINT, "points", 0.0)),
                        ("joint against separate", JOINT, (SEPARATE, "both", weight))]  # fmt: skip
         for comparison, name, other in comparisons:

@@ -41,13 +41,13 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     T_true = scenes.random_motions(rng, count, size)
     sigma = level * size * noise_multipliers(kind, study.anisotropy)
     measured = apply(T_true, model) + sigma * rng.standard_normal(model.shape)
-    estimates = {name: trials.estimate_each(name, model_points=model, measured_points=measured)[0]
-                 for name in names}  # fmt: skip
+    results = {name: trials.estimate_each(name, model_points=model, measured_points=measured) for name in names}
+    estimates = {name: T for name, (T, _) in results.items()}
     cell = {"scene": scene, "noise_kind": kind, "n_points": n, "noise": level}
     rotation = {}
     for name, T in estimates.items():
         rotation[name], translation = trials.errors(T, T_true, size)
-        rows.append(cell | {"estimator": name} | trials.error_statistics(rotation[name], translation))
+        rows.append(cell | {"estimator": name} | trials.error_statistics(rotation[name], translation, results[name][1]))
     for name, T in estimates.items():
         if name == reference:
             continue

@@ -68,6 +68,7 @@ KIND = Kind(
             "translation_error",
             "success",
             "ignored",
+            "failures",
             "wall_s",
         ),
         "history": ("pair", "frontend", "estimator", "iteration", "pairs", "rotation_error_deg", "translation_error"),

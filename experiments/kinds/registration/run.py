@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from estimators import EstimatorError
 from estimators.geometry import apply, homogeneous, pose_errors, rotation_about
 
 from ... import datasets, frontends, scenes
@@ -125,10 +126,11 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
                 **options,
             )
             T = result.transform
-    except (ValueError, ArithmeticError) as error:
+    except (ValueError, ArithmeticError, EstimatorError) as error:
+        failure = f"{error}" if isinstance(error, EstimatorError) else ""  # an estimator's own failure, named
         rows.append(row | {"status": type(error).__name__, "converged": False, "iterations": 0,
                            "rotation_error_deg": np.nan, "translation_error": np.nan, "success": False,
-                           "ignored": "", "wall_s": time.perf_counter() - began})  # fmt: skip
+                           "ignored": "", "failures": failure, "wall_s": time.perf_counter() - began})  # fmt: skip
         return {"runs": rows, "history": history}
     rotation, translation = _errors(T, pair.T_target_source)
     rows.append(row | {
@@ -136,7 +138,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         "iterations": result.iterations if result else 0,
         "rotation_error_deg": rotation, "translation_error": translation,
         "success": bool(rotation < study.success_rotation_deg and translation < study.success_translation),
-        "ignored": " ".join(result.ignored) if result else "", "wall_s": time.perf_counter() - began,
+        "ignored": " ".join(result.ignored) if result else "", "failures": "", "wall_s": time.perf_counter() - began,
     })  # fmt: skip
     if result and pair.name == history_pair:
         for k, step in enumerate([None, *result.history]):
