@@ -6,7 +6,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup lock test lint check reproduce bench bench-compare clean
 
+# The compiled kernels are built once per machine and version (about a minute) and cached; later runs load them.
 setup: $(STAMP)
+	$(BIN)/python -m estimators.compiled
 
 # Every dependency comes from requirements.lock at its exact version and hash (the environment the committed
 # results were made in); the project itself is installed on top, without resolving anything again.

@@ -23,6 +23,7 @@ REFERENCE = (
     reference=REFERENCE,
     supports_directions=True,
     takes="moments",
+    compiled=True,
 )
 def solve(m: Moments) -> np.ndarray:
     """Arun's H = sum q q'^T (eq. 11) and X = V U^T (eq. 13); Umeyama's S (eqs. 39-43) keeps det(R) = +1."""

@@ -33,6 +33,7 @@ REFERENCE = (
     reference=REFERENCE,
     supports_directions=True,
     takes="moments",
+    compiled=True,
 )
 def solve(m: Moments) -> np.ndarray:
     """Steps 1-4 of the DQ algorithm on the sufficient statistics of a batch of problems."""

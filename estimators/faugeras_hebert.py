@@ -35,6 +35,7 @@ REFERENCE = (
     supports_directions=True,
     joint_optimum=False,
     takes="moments",
+    compiled=True,
 )
 def solve(m: Moments) -> np.ndarray:
     """Rotation from the directions (or the centred points), then the least-squares translation."""

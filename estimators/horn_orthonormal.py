@@ -45,6 +45,7 @@ method itself cannot solve the problem, even where the data determine it, so it 
     reference=REFERENCE,
     supports_directions=True,
     takes="moments",
+    compiled=True,
 )
 def solve(m: Moments) -> np.ndarray:
     """R = M (M^T M)^(-1/2) from the eigen-decomposition of M^T M; the rank-two form where M is near singular."""

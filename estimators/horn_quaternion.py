@@ -43,6 +43,7 @@ _N_BASIS = horn_matrix(np.eye(9).reshape(3, 3, 3, 3))  # N for S = e_a e_b^T, in
     reference=REFERENCE,
     supports_directions=True,
     takes="moments",
+    compiled=True,
 )
 def solve(m: Moments) -> np.ndarray:
     """Horn 1987, Sec. 4: M = sum r'_l r'_r^T, N from its entries S_ab, q = top eigenvector of N.

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from . import backend
 from .conditioning import OnDegenerate, require_determined
 from .errors import (
     DegenerateInputError,
@@ -58,6 +59,7 @@ class Estimator:
     origin: str = ""
     package: str = ""  # the distribution it comes from, and its version
     version: str = ""
+    kernel: int = -1  # a built-in's index in backend.COMPILED_METHODS, -1 without a compiled path
 
     @property
     def label(self) -> str:
@@ -84,19 +86,52 @@ class Estimator:
         """
         if on_degenerate not in ("raise", "warn"):
             raise InvalidInputError(f"on_degenerate must be 'raise' or 'warn'; got {on_degenerate!r}")
-        problem = validate(
+        kernels = backend.kernels() if self.kernel >= 0 else None
+        if kernels is not None:  # the compiled path (docs/design.md, Sec. 13), which may leave problems to numpy's
+            T = kernels.estimate(self.kernel, model_points, measured_points, model_directions, measured_directions,
+                                 point_weights, direction_weights)  # fmt: skip
+            if T is not None:
+                T = self._completed(kernels, T)
+                kernels = None  # the kernel has seen these arrays; if it left them, the numpy path answers
+            if T is not None:
+                return T
+        problem = self._validated(
             model_points,
             measured_points,
             model_directions=model_directions,
             measured_directions=measured_directions,
             point_weights=point_weights,
             direction_weights=direction_weights,
+        )
+        if kernels is not None:
+            T = self._completed(kernels, kernels.estimate_problem(self.kernel, problem))
+            if T is not None:
+                return T
+        require_determined(problem, on_degenerate)
+        return self.solve(problem)
+
+    def _completed(self, kernels, outcome) -> np.ndarray | None:
+        """The compiled path's answer, with the numpy path's answers to any problems it left; None where the numpy
+        path must answer the whole call: a single deferred problem, or deferred ones that are not solvable alone."""
+        if isinstance(outcome, np.ndarray) or outcome is kernels.DEFERRED:
+            return None if outcome is kernels.DEFERRED else outcome
+        try:
+            problem = self._validated(**outcome.arguments)
+            require_determined(problem, "raise")
+        except (InvalidInputError, DegenerateInputError):
+            # An error or warning names a problem by its index in the whole batch: the whole call raises it.
+            return None
+        return outcome.completed(self.solve(problem))
+
+    def _validated(self, model_points, measured_points, **features) -> Problem:
+        return validate(
+            model_points,
+            measured_points,
+            **features,
             supports_directions=self.supports_directions,
             supports_weights=self.supports_weights,
             estimator=f"estimator {self.name!r}",
         )
-        require_determined(problem, on_degenerate)
-        return self.solve(problem)
 
     def solve(self, problem: Problem) -> np.ndarray:
         """Call the solver on an already validated problem (no uniqueness check), holding it to the output
@@ -261,7 +296,8 @@ def as_estimator(
 
     Metadata comes from keyword overrides first, then from attributes of the object (`summary`, `reference`,
     `supports_directions`, `supports_weights`, `joint_optimum`, `takes`), then from defaults: the first line
-    of the docstring as summary, points only, weights supported.
+    of the docstring as summary, points only, weights supported. `compiled=True` (built-ins only) gives the
+    estimator the compiled kernel registered under its name in `backend.COMPILED_METHODS`.
     """
     if isinstance(target, Estimator):
         return dataclasses.replace(target, name=name, origin=origin, package=package, version=version)
@@ -289,6 +325,7 @@ def as_estimator(
         supports_weights=bool(attribute("supports_weights", True)),
         joint_optimum=bool(attribute("joint_optimum", True)),
         takes=attribute("takes", "arrays"),
+        kernel=backend.COMPILED_METHODS.index(name) if metadata_overrides.get("compiled") else -1,
         solver=solver,
         origin=origin,
         package=package,

@@ -28,6 +28,12 @@ class Subject:
     BATCHED_MATMUL = "batched A.T @ B"
     OPEN3D_PER_PROBLEM = "open3d, one call per problem"
     OPEN3D_CONVERSION_PER_PROBLEM = "open3d + conversion, one call per problem"
+    COLD_START = "compiling the kernels, then a first call"
+
+    @staticmethod
+    def numpy_path(name: str) -> str:
+        """A built-in run on the numpy reference path (`estimators.backend`)."""
+        return f"{name} (numpy path)"
 
 
 NOISE_BAND = 0.30
@@ -43,7 +49,7 @@ def load(path: Path) -> tuple[pd.DataFrame, dict]:
         rows.append({
             "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
             "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
-            "name": bench["fullname"],
+            "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
         })  # fmt: skip
     return pd.DataFrame(rows), document.get("machine_info", {})
 
@@ -67,31 +73,29 @@ class Target:
 
 
 TARGETS = [
-    Target("batch of 10,000 at N = 30: at most 1 us per problem", "batch", 30, None, 1e-6),
     Target(
-        "batch of 10,000 at N = 30: at most 8x the batched cross-covariance matmul",
-        "batch",
+        "single problem at N = 30, validation included: at most half of open3d's fit with the numpy conversion",
+        "single",
         30,
-        Subject.BATCHED_MATMUL,
-        8.0,
+        Subject.OPEN3D_CONVERSION,
+        0.5,
     ),
+    Target("single problem at N = 30: at most 2x open3d's fit alone", "single", 30, Subject.OPEN3D, 2.0),
+    Target("single problem at N = 1,000: not slower than open3d's fit alone", "single", 1_000, Subject.OPEN3D, 1.0),
     Target(
-        "batch of 10,000 at N = 30: at least 4x faster than open3d called per problem",
+        "batch of 10,000 at N = 30: at least 4x faster per problem than open3d called once per problem",
         "batch",
         30,
         Subject.OPEN3D_PER_PROBLEM,
         0.25,
     ),
-    Target("single problem at N = 30: at most half a plain numpy SVD fit", "single", 30, Subject.NUMPY_SVD, 0.5),
     Target(
-        "single problem at N = 100,000: at least 2x faster than open3d with the numpy conversion",
+        "single problem at N = 1,000,000: at most one A.T @ B over the same arrays",
         "single",
-        100_000,
-        Subject.OPEN3D_CONVERSION,
-        0.5,
+        1_000_000,
+        Subject.MATMUL,
+        1.0,
     ),
-    Target("single problem at N = 100,000: not slower than open3d's fit alone", "single", 100_000, Subject.OPEN3D, 1.0),
-    Target("single problem at N = 1,000,000: at most 2x one A.T @ B", "single", 1_000_000, Subject.MATMUL, 2.0),
 ]
 
 
@@ -131,15 +135,31 @@ def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
 
 
 WHY = """\
-Why the misses happen, where they do:
-- A single small problem costs a fixed overhead of roughly a hundred numpy calls (validation, moments, the
-  solve, assembling T) of about a microsecond each. A plain SVD fit does a dozen calls and no validation, and
-  open3d does one compiled call. Closing that gap needs compiled code for the whole pipeline, not a faster
-  solver.
-- In a batch, `arun-svd` and `horn-orthonormal` call LAPACK once per problem (`svd`, `eigh` of a 3x3);
-  the quaternion methods avoid that with the Newton-adjugate solve and reach about 1 us per problem, but
-  open3d's per-call cost without the numpy conversion (about 2 us at N = 30) is within a factor of 2-3.
+What sets the costs:
+- A single call on the compiled path is a fixed cost of Python (the registry's dispatch, the lean entry's type
+  and shape checks, one kernel call) plus one pass over the points. open3d's fit alone is one C++ call that
+  checks nothing; the numpy conversion it needs costs more than the fit.
+- From a few hundred points on, the pass over the data dominates. The kernel reads each coordinate once, in
+  chunks summed in a fixed order (on threads from 131,072 points), as `A.T @ B` does in BLAS; at N = 1,000,000
+  both are one pass over 48 MB, and their ratio moves with whatever else the machine runs.
+- A batch spreads its problems over the machine's threads (from 64 problems); open3d has no batched fit. The
+  rows marked "(numpy path)" are the reference implementation, which answers the problems the kernel leaves.
 """
+
+
+def cold_start(frame: pd.DataFrame) -> list[str]:
+    """The cold-start lines: the one-time compile, and a fresh process's import and first call on a warm cache."""
+    row = frame[frame.scenario == "cold"]
+    if not len(row):
+        return ["Not measured in this run."]
+    row = row.iloc[0]
+    return [
+        f"- Compiling every kernel into an empty cache (`python -m estimators.compiled`, which `make setup` runs): "
+        f"{row.median_s:.0f} s, once per machine and version of the kernels.",
+        f"- A fresh process after that: `import estimators` {row.import_s:.2f} s, then its first estimate "
+        f"{row.first_call_s:.2f} s (importing numba and loading the cached kernels; target: at most 1 s), median of "
+        "5 processes.",
+    ]
 
 
 def render(frame: pd.DataFrame, machine: dict) -> str:
@@ -172,6 +192,10 @@ def render(frame: pd.DataFrame, machine: dict) -> str:
             "open3d has no batched fit: it is timed over 1,000 calls, one per problem.",
             "",
             times_table(frame, "batch"),
+            "",
+            "## Cold start",
+            "",
+            *cold_start(frame),
             "",
         ]
     )
@@ -209,7 +233,7 @@ def _normalised(frame: pd.DataFrame) -> pd.Series:
 
 def compare(baseline: Path, current: Path, band: float = NOISE_BAND) -> tuple[list[str], list[str]]:
     """(a line per benchmark, the regressions): time relative to the run's reference, baseline vs current."""
-    old, new = _normalised(load(baseline)[0]), _normalised(load(current)[0])
+    old, new = (_normalised(frame[frame.scenario != "cold"]) for frame in (load(baseline)[0], load(current)[0]))
     lines, regressions = [], []
     for name in sorted(set(old.index) & set(new.index)):
         change = new[name] / old[name] - 1

@@ -120,7 +120,8 @@ def environment_section(ctx: Context, experiments: list[Experiment]) -> str:
             f"- `{experiment.name}`: config sha256 `{record['config_sha256'][:12]}`, commit "
             f"`{record['git_commit'][:12]}`{' (with uncommitted changes)' if record['git_dirty'] else ''}; "
             f"Python {machine['python']} on "
-            f"{machine['platform']} ({machine['processor']}, {machine['cpu_count']} CPUs); {locked}; {packages}."
+            f"{machine['platform']} ({machine['processor']}, {machine['cpu_count']} CPUs); {locked}; "
+            f"built-ins on the {record.get('backend', 'numpy')} path; {packages}."
         )
     return "\n".join(lines) + "\n"
 

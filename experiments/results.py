@@ -17,7 +17,7 @@ import pandas as pd
 
 from .config import Experiment, Output, build_experiment
 
-PACKAGES = ("rigidbench", "numpy", "scipy", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
+PACKAGES = ("rigidbench", "numpy", "scipy", "numba", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
 ROOT = Path(__file__).resolve().parents[1]
 LOCK_FILE = ROOT / "requirements.lock"
 
@@ -60,7 +60,8 @@ def _git(*args: str) -> str:
 
 def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, Any]:
     """What produced a result set: the effective config and its hash, the sha256 of each file of the set, the
-    code's commit, the packages (and how they differ from the lock file) and the machine.
+    code's commit, the backend the built-ins ran on, the packages (and how they differ from the lock file) and the
+    machine.
 
     Nothing here changes from one run to the next on the same checkout and machine.
     """
@@ -74,6 +75,7 @@ def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, An
         not in ("", "unknown"),
         "packages": {package: _installed(package) for package in PACKAGES},
         "estimators": _estimator_sources(experiment),
+        "backend": _backend(),
         "environment": environment(),
         "machine": {
             "python": platform.python_version(),
@@ -98,6 +100,14 @@ def _estimator_sources(experiment: Experiment) -> dict[str, dict[str, str]]:
             continue
         sources[name] = {"package": estimator.package, "version": estimator.version, "origin": estimator.origin}
     return sources
+
+
+def _backend() -> str:
+    """The path the built-in estimators ran on (after any fallback to numpy where numba is missing)."""
+    from estimators import backend
+
+    backend.kernels()
+    return backend.current()
 
 
 def provenance_name(experiment: Experiment) -> str:

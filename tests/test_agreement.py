@@ -11,6 +11,9 @@ import estimators
 from estimators.geometry import apply, random_rotations
 from estimators.registry import builtin_names
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 BUILT_INS = builtin_names()
 JOINT = ["arun-svd", "dq", "horn-orthonormal", "horn-quaternion"]
 AGREE = 1e-12

@@ -20,13 +20,16 @@ def _document(scale=1.0, dq_batch=0.9e-2):
     rows = [
         _bench("batch", 30, "batched A.T @ B", 0.13e-2 * scale, 10_000),
         _bench("batch", 30, "open3d, one call per problem", 2.3e-3 * scale, 1_000),
-        _bench("single", 30, "plain numpy SVD", 25e-6 * scale),
+        _bench("single", 30, "open3d", 2.5e-6 * scale),
+        _bench("single", 30, "open3d + conversion", 9e-6 * scale),
         _bench("single", 30, "A.T @ B", 1e-6 * scale),
-        _bench("single", 30, "dq", 100e-6 * scale),
+        _bench("single", 30, "dq", 3e-6 * scale),
         _bench("batch", 30, "dq", dq_batch * scale, 10_000),
     ]
+    cold = _bench("cold", 0, "compiling the kernels, then a first call", 48.0)
+    cold["extra_info"].update(import_s=0.3, first_call_s=0.4)
     return {
-        "benchmarks": rows,
+        "benchmarks": [*rows, cold],
         "machine_info": {"cpu": {"brand_raw": "Test CPU", "count": 2}, "python_version": "3.11"},
     }
 
@@ -39,12 +42,10 @@ def _write(tmp_path, name, document):
 
 def test_targets_are_ratios_within_one_run(tmp_path):
     frame, _ = benchmarks.load(_write(tmp_path, "a.json", _document()))
-    batch = benchmarks.TARGETS[0]
-    assert batch.value(frame, "dq") == pytest.approx(0.9e-6)
-    matmul = benchmarks.TARGETS[1]
-    assert matmul.value(frame, "dq") == pytest.approx(0.9 / 0.13)
-    single = benchmarks.TARGETS[3]
-    assert single.value(frame, "dq") == pytest.approx(4.0)
+    against_conversion, against_fit, _, batch, _ = benchmarks.TARGETS
+    assert against_conversion.value(frame, "dq") == pytest.approx(3 / 9)
+    assert against_fit.value(frame, "dq") == pytest.approx(3 / 2.5)
+    assert batch.value(frame, "dq") == pytest.approx(0.9e-6 / 2.3e-6)
 
 
 def test_report_says_met_and_missed(tmp_path):
@@ -52,9 +53,10 @@ def test_report_says_met_and_missed(tmp_path):
     out = tmp_path / "benchmarks.md"
     assert main(["bench-report", str(path), "--out", str(out)]) == 0
     text = out.read_text()
-    assert "0.90 us met" in text  # batch per problem <= 1 us
-    assert "4.00x missed (8.00x over)" in text  # single N = 30 against half a plain SVD fit
+    assert "0.33x met" in text  # single N = 30 against open3d with the conversion, at most 0.5x
+    assert "0.39x missed (1.57x over)" in text  # batch per problem against open3d per call, at most 0.25x
     assert "Test CPU" in text and "not measured" in text
+    assert "into an empty cache" in text and "48 s" in text and "first estimate 0.40 s" in text
 
 
 def test_compare_normalises_by_the_runs_own_reference(tmp_path, capsys):

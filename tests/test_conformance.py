@@ -8,6 +8,9 @@ from estimators import PluginUnavailableError
 from estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
 from estimators.registry import Estimator, as_estimator, bundled_names
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 
 @parametrize_with_checks(bundled_names())
 def test_conformance(estimator, check):

@@ -7,6 +7,9 @@ from paper_oracle import dq_paper
 import estimators
 from estimators.geometry import apply, cost, random_rotations
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 
 def _problem(rng, n_points, n_directions, noise):
     R, t = random_rotations(rng), rng.uniform(-5, 5, 3)

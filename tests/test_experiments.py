@@ -125,6 +125,7 @@ def test_provenance_records_config_code_and_machine(reproduced):
     record = json.loads((reproduced / "table3.provenance.json").read_text())
     assert len(record["config_sha256"]) == 64 and record["config"]["name"] == "table3"
     assert record["packages"]["numpy"] == np.__version__
+    assert record["backend"] == "compiled" and record["packages"]["numba"] != "not installed"
     assert {"python", "platform", "cpu_count"} <= set(record["machine"])
 
 

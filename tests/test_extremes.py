@@ -11,6 +11,9 @@ from estimators.conditioning import MAX_IMPRECISION
 from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
 from estimators.registry import bundled_names
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 NAMES = bundled_names()
 
 

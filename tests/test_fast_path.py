@@ -10,6 +10,9 @@ from estimators.geometry import apply, homogeneous, random_rotations, rotation_a
 from estimators.problem import Moments
 from estimators.registry import builtin_names
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 QUATERNION_METHODS = ["dq", "horn-quaternion", "faugeras-hebert"]
 BUILT_INS = builtin_names()
 

@@ -8,6 +8,9 @@ from estimators import DegenerateInputError, InvalidInputError
 from estimators.geometry import apply, homogeneous, random_rotations
 from estimators.registry import as_estimator
 
+# The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
+pytestmark = pytest.mark.usefixtures("each_backend")
+
 dq = estimators.get("dq")
 
 

@@ -4,18 +4,24 @@ Each benchmark records what it timed in `extra_info` (scenario, size, subject, p
 which `rigidbench bench-report` writes per-problem times and the ratios the performance targets name.
 """
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import open3d as o3d
 import pytest
 from scipy.spatial.transform import Rotation
 
 import estimators
+from estimators import backend
 from estimators.geometry import apply, homogeneous, random_rotations
 from experiments import benchmarks
 from experiments.benchmarks import Subject
 
 BUILT_INS = list(benchmarks.BUILT_INS)
 SINGLE_SIZES = [3, 30, 1_000, 100_000, 1_000_000]
+NUMPY_PATH_SIZES = [30, 1_000, 1_000_000]
 BATCH = 10_000
 BATCH_SIZES = [5, 30]
 OPEN3D_BATCH_SAMPLE = 1_000  # open3d is called once per problem; timing 1,000 of them gives the per-problem cost
@@ -63,6 +69,16 @@ def test_single_estimator(benchmark, name, n):
     model, measured = _problem(n)
     _record(benchmark, "single", n, name)
     T = benchmark(estimators.get(name).estimate, model, measured)
+    assert T.shape == (4, 4)
+
+
+@pytest.mark.parametrize("n", NUMPY_PATH_SIZES)
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_single_estimator_numpy_path(benchmark, name, n):
+    model, measured = _problem(n)
+    _record(benchmark, "single", n, Subject.numpy_path(name))
+    with backend.use("numpy"):
+        T = benchmark(estimators.get(name).estimate, model, measured)
     assert T.shape == (4, 4)
 
 
@@ -116,6 +132,15 @@ def test_batch_estimator(benchmark, name, n):
     assert T.shape == (BATCH, 4, 4)
 
 
+@pytest.mark.parametrize("name", BUILT_INS)
+def test_batch_estimator_numpy_path(benchmark, name):
+    model, measured = _problem(30, (BATCH,))
+    _record(benchmark, "batch", 30, Subject.numpy_path(name), BATCH)
+    with backend.use("numpy"):
+        T = benchmark(estimators.get(name).estimate, model, measured)
+    assert T.shape == (BATCH, 4, 4)
+
+
 @pytest.mark.parametrize("n", BATCH_SIZES)
 def test_batch_cross_covariance(benchmark, n):
     model, measured = _problem(n, (BATCH,))
@@ -145,3 +170,32 @@ def test_batch_open3d_with_conversion(benchmark, n):
         ]
 
     assert len(benchmark(fit_all)) == OPEN3D_BATCH_SAMPLE
+
+
+FIRST_CALL = """
+import time
+start = time.perf_counter()
+import numpy as np
+import estimators
+imported = time.perf_counter()
+estimators.get("dq").estimate(np.eye(3), np.eye(3) + 1.0)
+print(imported - start, time.perf_counter() - imported)
+"""
+
+
+def test_cold_start(benchmark, tmp_path):
+    """The one-time compile into an empty kernel cache, then a fresh process that finds the cache: its import of
+    the estimators and its first call, which loads the kernels (the rest of the suite runs on a warm cache)."""
+    environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(tmp_path)}
+
+    def compile_kernels() -> str:
+        command = [sys.executable, "-m", "estimators.compiled"]
+        return subprocess.run(command, env=environment, capture_output=True, text=True, check=True).stdout
+
+    output = benchmark.pedantic(compile_kernels, rounds=1, iterations=1)
+    assert "compiled kernels ready" in output and "(compiled;" in output
+    runs = [subprocess.run([sys.executable, "-c", FIRST_CALL], env=environment, capture_output=True, text=True,
+                           check=True).stdout.split() for _ in range(5)]  # fmt: skip
+    import_s, first_call_s = np.median(np.array(runs, dtype=float), axis=0)
+    _record(benchmark, "cold", 0, Subject.COLD_START)
+    benchmark.extra_info.update(import_s=float(import_s), first_call_s=float(first_call_s))

@@ -1,0 +1,234 @@
+"""The compiled path of the built-in estimators (numba): the whole estimate in one kernel call per batch.
+
+`estimate` is the lean entry. The common case (float64 C-contiguous arrays, points of shape (..., N, 3) with equal
+or one-sided batch shapes, optional weights and directions of matching shapes) goes straight to a kernel of
+`driver` after a few attribute checks in Python; anything else returns None and takes the general path, which
+validates with the named errors of `estimators.problem` and then calls `estimate_problem`. The kernel leaves to
+the numpy path, the reference implementation, every problem it cannot vouch for (invalid or extreme input, a problem
+near a conditioning threshold, an eigenvalue not well separated: see `sums`, `gate` and `solvers`): a single
+problem comes back as `DEFERRED`, a batch with some problems left as a `Partial` holding their inputs. The numpy
+path then answers those, with the same errors, warnings and results as without the kernel.
+
+docs/design.md, Sec. 13 describes the path; tests/test_compiled.py holds it to the numpy path.
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import cache
+
+cache.prefer_thread_safe_threading()
+with cache.keyed():
+    from . import driver
+
+DEFERRED = object()
+"""Returned when the kernel ran but left the problem, or every problem of the batch, to the numpy path."""
+
+
+@dataclass(frozen=True)
+class Partial:
+    """A batch the kernel answered except for the problems at `deferred` (flat indices), whose inputs `arguments`
+    holds as keyword arguments of `Estimator.estimate` (a batch of those problems alone)."""
+
+    T: np.ndarray  # (B, 4, 4); the rows at `deferred` are not set
+    deferred: np.ndarray
+    batch_shape: tuple[int, ...]
+    arguments: dict[str, Any]
+
+    def completed(self, answers: np.ndarray) -> np.ndarray:
+        """T of the whole batch with the numpy path's `answers` to the deferred problems."""
+        self.T[self.deferred] = answers
+        return self.T.reshape(*self.batch_shape, 4, 4)
+
+
+_FLOAT = np.dtype(np.float64)
+_NO_WEIGHTS = np.empty(0)
+_NO_DIRECTIONS = np.empty((0, 3))
+_NO_BATCH_WEIGHTS = np.empty((1, 0))
+_NO_BATCH_DIRECTIONS = np.empty((1, 0, 3))
+
+
+def _plain(array) -> bool:
+    """The one array type the kernels are compiled for: numba would compile anew (for seconds) for any other."""
+    if type(array) is not np.ndarray or array.dtype is not _FLOAT:
+        return False
+    flags = array.flags
+    return flags.c_contiguous and flags.writeable
+
+
+def _kernel_array(array: np.ndarray) -> np.ndarray:
+    """`array` itself if `_plain`, else a copy that is."""
+    return array if _plain(array) else np.array(array, dtype=_FLOAT, order="C")
+
+
+def estimate(
+    method: int, model_points, measured_points, model_directions, measured_directions, point_weights, direction_weights
+):
+    """T (batch shape + (4, 4)), `DEFERRED`, or None when the arguments are not the lean case; `method` indexes
+    `backend.COMPILED_METHODS`."""
+    if not (_plain(model_points) and _plain(measured_points)):
+        return None
+    shape = model_points.shape
+    if (
+        len(shape) == 2
+        and shape[1] == 3
+        and measured_points.shape == shape
+        and point_weights is None
+        and model_directions is None
+        and measured_directions is None
+        and direction_weights is None
+    ):
+        T = np.empty((4, 4))
+        return T if driver.solve_points(method, model_points, measured_points, T) else DEFERRED
+    return _estimate_general(method, model_points, measured_points, model_directions, measured_directions,
+                             point_weights, direction_weights)  # fmt: skip
+
+
+def _estimate_general(method, model, measured, model_directions, measured_directions, point_weights, direction_weights):
+    model_shape, measured_shape = model.shape, measured.shape
+    if len(model_shape) < 2 or model_shape[-1] != 3 or measured_shape[-2:] != model_shape[-2:]:
+        return None
+    batch_shape = _common_batch(model_shape[:-2], measured_shape[:-2])
+    if batch_shape is None:
+        return None
+    point_weights = _weights(point_weights, batch_shape, model_shape[-2])
+    if point_weights is None:
+        return None
+    if model_directions is None and measured_directions is None:
+        if direction_weights is not None:
+            return None
+        model_directions = measured_directions = _NO_DIRECTIONS
+        direction_weights = _NO_WEIGHTS
+    else:
+        if not (_plain(model_directions) and _plain(measured_directions)):
+            return None
+        directions_shape = model_directions.shape
+        if len(directions_shape) < 2 or directions_shape[-1] != 3 or measured_directions.shape != directions_shape:
+            return None
+        if directions_shape[:-2] not in ((), batch_shape):
+            return None
+        direction_weights = _weights(direction_weights, batch_shape, directions_shape[-2])
+        if direction_weights is None:
+            return None
+    return _run(method, batch_shape, model, measured, point_weights, model_directions, measured_directions,
+                direction_weights)  # fmt: skip
+
+
+def estimate_problem(method: int, problem) -> object:
+    """T, `DEFERRED` or a `Partial` for a validated `Problem` (any input the lean entry does not take)."""
+    return _run(
+        method,
+        problem.batch_shape,
+        _kernel_array(problem.model_points),
+        _kernel_array(problem.measured_points),
+        _problem_weights(problem.point_weights),
+        _kernel_array(problem.model_directions),
+        _kernel_array(problem.measured_directions),
+        _problem_weights(problem.direction_weights),
+    )
+
+
+def _problem_weights(weights: np.ndarray) -> np.ndarray:
+    """Weights that are one constant 1 (what `validate` makes of None) as the kernel's marker for equal weights."""
+    if not any(weights.strides) and (weights.size == 0 or weights.flat[0] == 1.0):
+        return _NO_WEIGHTS
+    return _kernel_array(weights)
+
+
+def _run(method, batch_shape, model, measured, weights, model_directions, measured_directions, direction_weights):
+    """Arrays of one problem each (item shapes, or batch + item shapes for the batched ones) to the kernel."""
+    if not batch_shape:
+        T = np.empty((4, 4))
+        solved = driver.solve_one(
+            method, model, measured, weights, model_directions, measured_directions, direction_weights, T
+        )
+        return T if solved else DEFERRED
+    size = _product(batch_shape)
+    if size == 0:
+        return DEFERRED  # an empty batch: the numpy path knows what to say
+    T = np.empty((size, 4, 4))
+    solved = np.empty(size, np.bool_)
+    kernel = driver.solve_batch_parallel if size >= driver.PARALLEL_PROBLEMS else driver.solve_batch
+    stacked = (
+        _stacked(model, 2, _NO_BATCH_DIRECTIONS),
+        _stacked(measured, 2, _NO_BATCH_DIRECTIONS),
+        _stacked(weights, 1, _NO_BATCH_WEIGHTS),
+        _stacked(model_directions, 2, _NO_BATCH_DIRECTIONS),
+        _stacked(measured_directions, 2, _NO_BATCH_DIRECTIONS),
+        _stacked(direction_weights, 1, _NO_BATCH_WEIGHTS),
+    )
+    deferred = kernel(method, *stacked, T, solved)
+    if not deferred:
+        return T.reshape(*batch_shape, 4, 4)
+    if deferred == size:
+        return DEFERRED
+    left = np.flatnonzero(~solved)
+    arguments = {name: _deferred_rows(array, left) for name, array in zip(_ARGUMENTS, stacked, strict=True)}
+    return Partial(T, left, batch_shape, arguments)
+
+
+_ARGUMENTS = ("model_points", "measured_points", "point_weights", "model_directions", "measured_directions",
+              "direction_weights")  # fmt: skip
+
+
+def _deferred_rows(stacked: np.ndarray, left: np.ndarray) -> np.ndarray | None:
+    """The deferred problems' rows of a stacked argument; a shared one as is; None for the kernel's markers."""
+    if stacked.size == 0:
+        return None
+    return stacked[0] if stacked.shape[0] == 1 else stacked[left]
+
+
+def _product(shape: tuple[int, ...]) -> int:
+    size = 1
+    for extent in shape:
+        size *= extent
+    return size
+
+
+def _common_batch(a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, ...] | None:
+    """The batch shape when the two are equal or one is empty (shared by every problem); else None."""
+    if a == b or not b:
+        return a
+    return b if not a else None
+
+
+def _stacked(array: np.ndarray, item_ndim: int, empty: np.ndarray) -> np.ndarray:
+    """A view with the batch flattened to one leading axis (of length 1 for an array shared by the batch)."""
+    if array.size == 0 and array.ndim == item_ndim:
+        return empty
+    if array.ndim == item_ndim:
+        return array[None]
+    return array.reshape(_product(array.shape[:-item_ndim]), *array.shape[-item_ndim:])
+
+
+def _weights(weights, batch_shape: tuple[int, ...], count: int) -> np.ndarray | None:
+    """Weights of shape (count,) or batch + (count,); the equal-weights marker for None; None if neither."""
+    if weights is None:
+        return _NO_WEIGHTS
+    if not _plain(weights) or weights.shape[-1:] != (count,) or weights.shape[:-1] not in ((), batch_shape):
+        return None
+    return weights
+
+
+def warm() -> str:
+    """Compile every kernel entry point (or load it from the cache); says which of the two happened."""
+    signatures = sum(len(kernel.signatures) for kernel in _ENTRY_POINTS)
+    model = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    measured = model + 1.0
+    weights = np.ones(4)
+    directions = np.eye(3)
+    T = np.empty((4, 4))
+    driver.solve_points(0, model, measured, T)
+    driver.solve_one(0, model, measured, weights, directions, directions, np.ones(3), T)
+    batch = np.stack([model] * driver.PARALLEL_PROBLEMS)
+    for kernel in (driver.solve_batch, driver.solve_batch_parallel):
+        kernel(0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS, _NO_BATCH_DIRECTIONS,
+               _NO_BATCH_WEIGHTS, np.empty((len(batch), 4, 4)), np.empty(len(batch), np.bool_))  # fmt: skip
+    stats = [kernel.stats for kernel in _ENTRY_POINTS]
+    hits = sum(sum(s.cache_hits.values()) for s in stats)
+    return "loaded from the cache" if hits == len(_ENTRY_POINTS) and not signatures else "compiled"
+
+
+_ENTRY_POINTS = (driver.solve_points, driver.solve_one, driver.solve_batch, driver.solve_batch_parallel)
