@@ -315,6 +315,30 @@ def test_a_batch_the_kernel_answers_in_part_is_completed_by_the_numpy_path(rng):
             np.testing.assert_array_equal(batch[i], estimators.get(name).estimate(model[i], measured[i]))
 
 
+@pytest.mark.parametrize("kind", ["three points", "nearly collinear"])
+def test_small_spectral_gaps_are_solved_by_the_kernel_not_deferred(rng, kind):
+    # Minimal and nearly collinear problems leave the top eigenvalue of N close to the next one, relative to N:
+    # where Newton's eigenvector is not accurate the kernel falls back to Jacobi, as the numpy path does to eigh.
+    count = 2000
+    if kind == "three points":
+        model = rng.uniform(-1, 1, (count, 3, 3))
+    else:
+        model = np.linspace(-1, 1, 12)[:, None] * rng.standard_normal((count, 1, 3))
+        model += 1e-3 * rng.standard_normal(model.shape)
+    measured = model @ np.swapaxes(random_rotations(rng, (count,)), -1, -2) + 1e-3 * rng.standard_normal(model.shape)
+    # horn-orthonormal refuses nearly collinear data on both paths (M^T M squares the condition number).
+    for name in METHODS if kind == "three points" else [m for m in METHODS if m != "horn-orthonormal"]:
+        outcome = compiled.estimate(METHODS.index(name), model, measured, None, None, None, None)
+        T = outcome if isinstance(outcome, np.ndarray) else outcome.T
+        solved = np.ones(count, bool)
+        if not isinstance(outcome, np.ndarray):
+            solved[outcome.deferred] = False
+        assert solved.sum() >= 0.99 * count, f"{name}: {count - solved.sum()} of {count} left to the numpy path"
+        with backend.use("numpy"):
+            reference = estimators.get(name).estimate(model, measured)
+        _agree(T[solved], reference[solved], {"model_points": model[solved], "measured_points": measured[solved]})
+
+
 def test_the_cache_is_keyed_by_every_source_the_kernels_read(tmp_path, monkeypatch):
     source = tmp_path / "constants.py"
     source.write_text("LIMIT = 1e-6\n")

@@ -98,6 +98,51 @@ def top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
+@njit(cache=True)
+def jacobi_top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
+    """The unit eigenvector of the largest eigenvalue of symmetric 4x4 A (upper triangle read) by cyclic Jacobi
+    rotations on A scaled to entries of order 1: the fallback where Newton's is not accurate, as `eigh` is for
+    `linalg`. Jacobi is accurate to eps ||A|| / gap for any spectrum; False only if it has not converged."""
+    inverse = 1 / max(max_abs(A), TINY)
+    S, V = np.empty((4, 4)), np.zeros((4, 4))
+    for i in range(4):
+        V[i, i] = 1.0
+        for j in range(i, 4):
+            S[i, j] = S[j, i] = A[i, j] * inverse
+    converged = False
+    for _ in range(JACOBI_SWEEPS):
+        off, total = 0.0, 0.0
+        for i in range(4):
+            total += S[i, i] * S[i, i]
+            for j in range(i + 1, 4):
+                off += S[i, j] * S[i, j]
+        if off <= (EPS * EPS / 4) * (total + 2 * off):
+            converged = True
+            break
+        for p in range(3):
+            for q in range(p + 1, 4):
+                if S[p, q] == 0:
+                    continue
+                c, s = _jacobi_rotation(S[p, p], S[q, q], S[p, q])
+                for k in range(4):  # S <- S J, then J^T S
+                    skp, skq = S[k, p], S[k, q]
+                    S[k, p], S[k, q] = c * skp - s * skq, s * skp + c * skq
+                for k in range(4):
+                    spk, sqk = S[p, k], S[q, k]
+                    S[p, k], S[q, k] = c * spk - s * sqk, s * spk + c * sqk
+                S[p, q] = S[q, p] = 0.0
+                for k in range(4):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p], V[k, q] = c * vkp - s * vkq, s * vkp + c * vkq
+    top = 0
+    for i in range(1, 4):
+        if S[i, i] > S[top, top]:
+            top = i
+    for i in range(4):
+        out[i] = V[i, top]
+    return converged
+
+
 @njit(cache=True, inline="always")
 def _minors(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     """The 2x2 minors of rows 0-1 (s_ab) and rows 2-3 (c_ab) of a symmetric 4x4 matrix, as `linalg._minors`."""

@@ -15,8 +15,9 @@ from ..horn_orthonormal import POLISH_STEPS, RANK_TWO_RATIO, RESOLVABLE_RATIO
 from ..horn_quaternion import _N_BASIS
 from . import gate, small, sums
 
-RESOLVABLE_MARGIN = 10.0
-"""horn-orthonormal's own refusal (l2 <= RESOLVABLE_RATIO l1) is left to the numpy path within this factor."""
+RESOLVABLE_MARGIN = 1.001
+"""horn-orthonormal's own refusal (l2 <= RESOLVABLE_RATIO l1) is left to the numpy path within this factor: both
+paths' eigenvalues of M^T M carry an absolute rounding of a few eps l1, about 1e-5 of the threshold's 1e-10 l1."""
 
 
 @njit(cache=True, inline="always")
@@ -43,7 +44,7 @@ def _finish(r, m, T) -> None:
 @njit(cache=True)
 def _polished_top_eigenvector(A, H, scalar_first, r) -> bool:
     """`linalg.rotation_quaternion`: the top eigenvector of A (scalar first if asked), then one Newton step."""
-    if not small.top_eigenvector(A, r):
+    if not (small.top_eigenvector(A, r) or small.jacobi_top_eigenvector(A, r)):
         return False
     if scalar_first:
         r[0], r[1], r[2], r[3] = r[1], r[2], r[3], r[0]
