@@ -111,6 +111,32 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
 
 
+def test_fig4_paper_range_is_fitted_and_drawn_on_its_own(reproduced):
+    from experiments.kinds.timing import report as timing_report
+
+    sizes = np.array([3, 6, 10, 20, 30, 1000])
+    table = pd.concat(
+        [
+            pd.DataFrame({"estimator": "fast", "n_samples": sizes, "median_s": 4e-6 + 30e-9 * sizes}),
+            pd.DataFrame({"estimator": "flat", "n_samples": sizes, "median_s": 3e-4 - 1e-9 * np.minimum(sizes, 30)}),
+        ]
+    ).assign(n_directions=0, per_problem_batched_s=1e-6)
+    shares = {}
+    for name, rows in table.groupby("estimator"):
+        rows = rows[rows.n_samples <= timing_report.PAPER_MAX_SAMPLES]
+        fixed, per_sample, _ = timing_report.affine_fit(rows.n_samples.to_numpy(float), rows.median_s.to_numpy())
+        if per_sample > 0:
+            shares[name] = fixed / (fixed + per_sample * 30)
+    assert set(shares) == {"fast"} and shares["fast"] == pytest.approx(4 / (4 + 0.9))
+    sentence = timing_report.paper_range_sentence(table, [3, 6, 10, 20, 30], shares)
+    assert "4.9 us (`fast`) to 300.0 us (`flat`)" in sentence and "82%-82%" in sentence
+    assert "`flat` has no measurable growth" in sentence
+    figure = timing_report.draw(table)
+    assert [line.get_label() for line in figure.axes[1].get_lines()] == ["fast (points only)"]  # flat: 60x slower
+    section = (reproduced / "paper" / "report.md").read_text()
+    assert "per sample, 3-30 samples (ns)" in section and "In the paper's range (3-30 samples)" in section
+
+
 def test_points_only_estimators_get_points_only():
     from experiments.kinds.timing.run import split_samples
 
