@@ -260,7 +260,8 @@ class _Registry:
         return sorted(self._estimators)
 
     def get(self, name: str) -> Estimator:
-        self._load_entry_points()
+        if name not in self._estimators:  # plugins load when first needed: a built-in does not import open3d
+            self._load_entry_points()
         try:
             return self._estimators[name]
         except KeyError:

@@ -177,3 +177,19 @@ def test_plugin_whose_library_is_missing_is_skipped_quietly(fresh_registry, tmp_
         warnings.simplefilter("error")
         assert estimators.names() == []
     assert estimators.unavailable() == {"needs-somelib": "somelib is not installed; pip install somelib"}
+
+
+def test_a_built_in_is_used_without_loading_the_plugins():
+    # Plugins load when first needed (a name that is not registered, or the list of names): using a built-in
+    # does not pay for importing open3d and scipy, which the bundled peers need.
+    import subprocess
+
+    code = (
+        "import sys, numpy as np, estimators\n"
+        "a = np.random.default_rng(0).standard_normal((10, 3))\n"
+        "estimators.get('dq').estimate(a, a + 1)\n"
+        "assert 'open3d' not in sys.modules, 'open3d imported'\n"
+        "assert 'evo-umeyama' in estimators.names() and 'open3d' in sys.modules\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
