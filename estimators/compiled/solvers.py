@@ -101,14 +101,20 @@ def dq(m, H, T) -> bool:
     return True
 
 
-@njit(cache=True)
-def horn_quaternion(m, H, T) -> bool:
-    """`estimators.horn_quaternion`: the top eigenvector of Horn's N (scalar first)."""
+@njit(cache=True, inline="always")
+def _rotation_from_eigenvector(A, H, scalar_first, m, T) -> bool:
+    """T from the polished top eigenvector of A and the centroids' translation."""
     r = np.empty(4)
-    if not _polished_top_eigenvector(_contract(_N_BASIS, H, False), H, True, r):
+    if not _polished_top_eigenvector(A, H, scalar_first, r):
         return False
     _finish(r, m, T)
     return True
+
+
+@njit(cache=True)
+def horn_quaternion(m, H, T) -> bool:
+    """`estimators.horn_quaternion`: the top eigenvector of Horn's N (scalar first)."""
+    return _rotation_from_eigenvector(_contract(_N_BASIS, H, False), H, True, m, T)
 
 
 @njit(cache=True)
@@ -124,11 +130,7 @@ def faugeras_hebert(m, H, T) -> bool:
         rounding, gap = gate.rounding_and_gap(used, features, sums.cross_magnitude(m) - m[sums.DIRECTION_WEIGHT])
         if not gate.clearly_well_determined(rounding, gap):
             return False
-    r = np.empty(4)
-    if not _polished_top_eigenvector(_contract(_PRODUCT_BASIS, used, True), used, False, r):
-        return False
-    _finish(r, m, T)
-    return True
+    return _rotation_from_eigenvector(_contract(_PRODUCT_BASIS, used, True), used, False, m, T)
 
 
 @njit(cache=True)

@@ -66,6 +66,7 @@ def _chunk_sums(model, measured, weights, inverse_max, o0, o, lo, hi, part) -> N
         _weighted_chunk(model, measured, weights, inverse_max, o0[0], o0[1], o0[2], o[0], o[1], o[2], lo, hi, part)
 
 
+# Two loops, not one with weights of 1: equal weights are the common case, and their loop saves ten products a point.
 @njit(cache=True, inline="always")
 def _uniform_chunk(model, measured, o0x, o0y, o0z, ox, oy, oz, lo, hi, part) -> None:
     s0x = s0y = s0z = sx = sy = sz = q0 = q = 0.0
