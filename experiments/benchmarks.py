@@ -49,9 +49,17 @@ def load(path: Path) -> tuple[pd.DataFrame, dict]:
         rows.append({
             "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
             "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
+            **_median_interval(bench["stats"], info["problems"]),
             "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
         })  # fmt: skip
     return pd.DataFrame(rows), document.get("machine_info", {})
+
+
+def _median_interval(stats: dict, problems: int) -> dict[str, float]:
+    """The per-problem median's approximate 95% interval from the rounds' quartiles (McGill, Tukey & Larsen's
+    notch: median +- 1.58 IQR / sqrt(rounds))."""
+    half = 1.58 * stats.get("iqr", float("nan")) / max(stats.get("rounds", 1), 1) ** 0.5
+    return {"low_s": (stats["median"] - half) / problems, "high_s": (stats["median"] + half) / problems}
 
 
 def _time(frame: pd.DataFrame, scenario: str, n: int, subject: str) -> float:
@@ -256,10 +264,16 @@ def summary_rows(path: Path) -> list[list[str]]:
     batch = frame[(frame.scenario == "batch") & (frame.n == 30) & frame.subject.isin(BUILT_INS)]
     open3d = frame[(frame.scenario == "batch") & (frame.n == 30) & (frame.subject == Subject.OPEN3D_PER_PROBLEM)]
     if len(batch):
-        fastest = batch.sort_values("per_problem_s").iloc[0]
+        from .kinds.timing.report import SPEED_MARGIN, indistinguishable_from_fastest
+
+        group = indistinguishable_from_fastest(batch.set_index("subject"), "per_problem_s", "low_s", "high_s")
+        times = batch.set_index("subject").loc[group].per_problem_s * 1e6
+        use = f"`{group[0]}`, batched" if len(group) == 1 else (
+            f"any of {', '.join(f'`{n}`' for n in group)}, batched (within {SPEED_MARGIN}x of each other)"
+        )  # fmt: skip
         against = f", against {open3d.per_problem_s.iloc[0] * 1e6:.2f} us for open3d per call" if len(open3d) else ""
-        rows.append(["many small problems (RANSAC, Monte Carlo)", f"`{fastest.subject}`, batched",
-                     f"{fastest.per_problem_s * 1e6:.2f} us per problem at N = 30{against}"])  # fmt: skip
+        rows.append(["many small problems (RANSAC, Monte Carlo)", use,
+                     f"{times.min():.2f}-{times.max():.2f} us per problem at N = 30{against}"])  # fmt: skip
     large = frame[(frame.scenario == "single") & (frame.n == 1_000_000) & frame.subject.isin(BUILT_INS)]
     if len(large):
         rows.append(["one large cloud (an ICP step)", "any built-in",

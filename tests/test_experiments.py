@@ -18,7 +18,7 @@ from experiments.config import CONFIG_DIR, Experiment, all_configs, load
 # Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
     "table3": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
-    "fig4": {"sizes": [3, 6, 30, 2000], "timing": {"repeats": 3, "large_repeats": 2}},
+    "fig4": {"sizes": [3, 6, 30, 2000], "timing": {"blocks": 6, "calls": 2}},
     "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},
     "degenerate": {"degenerate_study": {"closeness": [1e-2, 1e-8], "trials": 5}},
     "mixed": {
@@ -90,16 +90,13 @@ def test_accuracy_results_are_bit_for_bit_reproducible(reproduced, tmp_path):
 
 def test_fig4_rows_split_samples_as_the_paper(reproduced):
     table = pd.read_csv(reproduced / "fig4.csv")
-    assert list(table.columns) == [
-        "estimator",
-        "n_samples",
-        "n_points",
-        "n_directions",
-        "median_s",
-        "per_problem_batched_s",
-        "batch_size",
-        "repeats",
-    ]
+    from experiments.kinds.timing import KIND
+
+    assert tuple(table.columns) == KIND.tables["timing"]
+    blocks = pd.read_csv(reproduced / "fig4_blocks.csv")
+    assert (blocks.groupby(["estimator", "n_samples"]).size() == 6).all()  # the test config's blocks
+    assert (table.low_s <= table.median_s).all() and (table.median_s <= table.high_s).all()
+    assert (table.ratio_low <= table.ratio).all() and (table.ratio <= table.ratio_high).all()
     three = table[table.n_samples == 3]
     assert (three.n_points == 3).all() and (three.n_directions == 0).all()
     thirty = table[table.n_samples == 30].set_index("estimator")
@@ -111,30 +108,97 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
 
 
-def test_fig4_paper_range_is_fitted_and_drawn_on_its_own(reproduced):
+def _perturbed(blocks: pd.DataFrame, table: pd.DataFrame, factor: float, seed: int) -> tuple:
+    """The timing tables of another run: every time scaled by a common factor (another machine), then each size's
+    median moved at random within its 95% interval (noise of the measured size); summaries recomputed."""
+    from experiments.kinds.timing.run import intervals
+
+    rng = np.random.default_rng(seed)
+    shifts = table[["estimator", "n_samples"]].copy()
+    for name, (median, low, high) in {
+        "single_s": ("median_s", "low_s", "high_s"),
+        "per_problem_batched_s": ("per_problem_batched_s", "batched_low_s", "batched_high_s"),
+    }.items():
+        shifts[name] = rng.uniform((table[low] / table[median]).fillna(1), (table[high] / table[median]).fillna(1))
+    shift = blocks[["estimator", "n_samples"]].merge(shifts, on=["estimator", "n_samples"], how="left")
+    moved = blocks.assign(
+        single_s=factor * blocks.single_s * shift.single_s.to_numpy(),
+        per_problem_batched_s=factor * blocks.per_problem_batched_s * shift.per_problem_batched_s.to_numpy(),
+        reference_s=factor * blocks.reference_s,
+    )
+    summary = table.set_index(["estimator", "n_samples"])
+    rows = [{**summary.loc[key].to_dict(), "estimator": key[0], "n_samples": key[1], **intervals(group)}
+            for key, group in moved.groupby(["estimator", "n_samples"])]  # fmt: skip
+    return moved, pd.DataFrame(rows)[table.columns]
+
+
+class _Tables:
+    """A report context over in-memory tables."""
+
+    def __init__(self, tables: dict[str, pd.DataFrame]):
+        self.tables = tables
+
+    def csv(self, name: str) -> pd.DataFrame:
+        return self.tables[name]
+
+    def link(self, name: str) -> str:
+        return name
+
+
+def _without_numbers(text: str) -> list[str]:
+    import re
+
+    bullets = [line for line in text.splitlines() if line.startswith("- ")]
+    return [re.sub(r"-?[\d,]*\.?\d+%?(?:-[\d.]+%)?", "#", line) for line in bullets]
+
+
+@pytest.mark.parametrize("factor", [0.4, 1.0, 2.5])
+def test_fig4_verdicts_hold_under_noise_of_the_measured_size(factor):
+    from experiments.config import all_configs
+    from experiments.kinds.timing import report as timing_report
+    from experiments.paths import CONFIG_DIR, RESULTS_DIR
+
+    experiment = next(e for e in all_configs(CONFIG_DIR) if e.name == "fig4")
+    table, blocks = pd.read_csv(RESULTS_DIR / "fig4.csv"), pd.read_csv(RESULTS_DIR / "fig4_blocks.csv")
+    sizes = sorted(table.n_samples.unique())
+    judged = timing_report.verdicts(table, blocks, sizes, experiment.seed)
+    files = {"fig4.csv": table, "fig4_blocks.csv": blocks}
+    sentences = _without_numbers(timing_report.section(_Tables(files), experiment))
+    assert "the paper's claim for DQ: reproduces" in sentences[0]
+    for seed in range(3):
+        moved_blocks, moved_table = _perturbed(blocks, table, factor, seed)
+        assert timing_report.verdicts(moved_table, moved_blocks, sizes, experiment.seed) == judged
+        moved = {"fig4.csv": moved_table, "fig4_blocks.csv": moved_blocks}
+        assert _without_numbers(timing_report.section(_Tables(moved), experiment)) == sentences
+
+
+def test_fig4_verdicts_follow_the_intervals():
     from experiments.kinds.timing import report as timing_report
 
-    sizes = np.array([3, 6, 10, 20, 30, 1000])
-    table = pd.concat(
-        [
-            pd.DataFrame({"estimator": "fast", "n_samples": sizes, "median_s": 4e-6 + 30e-9 * sizes}),
-            pd.DataFrame({"estimator": "flat", "n_samples": sizes, "median_s": 3e-4 - 1e-9 * np.minimum(sizes, 30)}),
-        ]
-    ).assign(n_directions=0, per_problem_batched_s=1e-6)
-    shares = {}
-    for name, rows in table.groupby("estimator"):
-        rows = rows[rows.n_samples <= timing_report.PAPER_MAX_SAMPLES]
-        fixed, per_sample, _ = timing_report.affine_fit(rows.n_samples.to_numpy(float), rows.median_s.to_numpy())
-        if per_sample > 0:
-            shares[name] = fixed / (fixed + per_sample * 30)
-    assert set(shares) == {"fast"} and shares["fast"] == pytest.approx(4 / (4 + 0.9))
-    sentence = timing_report.paper_range_sentence(table, [3, 6, 10, 20, 30], shares)
-    assert "4.9 us (`fast`) to 300.0 us (`flat`)" in sentence and "82%-82%" in sentence
-    assert "`flat` has no measurable growth" in sentence
-    figure = timing_report.draw(table)
-    assert [line.get_label() for line in figure.axes[1].get_lines()] == ["fast (points only)"]  # flat: 60x slower
-    section = (reproduced / "paper" / "report.md").read_text()
-    assert "per sample, 3-30 samples (ns)" in section and "In the paper's range (3-30 samples)" in section
+    sizes = [3, 10, 30, 1000, 100000]
+    rng = np.random.default_rng(1)
+
+    def blocks_of(name, seconds, spread):
+        return pd.DataFrame([
+            {"estimator": name, "n_samples": n, "block": b, "single_s": t * (1 + spread * rng.standard_normal()),
+             "reference_s": 1e-6, "per_problem_batched_s": t / 10}
+            for n, t in zip(sizes, seconds, strict=True) for b in range(9)
+        ])  # fmt: skip
+
+    samples = np.array(sizes, float)
+    blocks = pd.concat([
+        blocks_of("affine", 4e-6 + 40e-9 * samples, 0.01),
+        blocks_of("quadratic", 4e-6 + 1e-12 * samples**2, 0.01),
+        blocks_of("noisy", 4e-6 + 40e-9 * samples * np.array([1, 1, 1, 1, 3.0]), 0.5),
+    ])  # fmt: skip
+    fits = {name: timing_report.fit(group, sizes, seed=0) for name, group in blocks.groupby("estimator")}
+    assert fits["affine"].verdict == "linear" and fits["affine"].deviation.high < 0.05
+    assert fits["affine"].per_sample.low <= 40e-9 <= fits["affine"].per_sample.high
+    assert fits["quadratic"].verdict == "not linear"
+    assert fits["noisy"].verdict == "not decided", fits["noisy"].deviation
+    rows = pd.DataFrame({"ratio": [5.0, 5.5, 20.0], "ratio_low": [4.5, 5.0, 18], "ratio_high": [5.5, 6.0, 22]},
+                        index=["a", "b", "c"])  # fmt: skip
+    assert timing_report.indistinguishable_from_fastest(rows, "ratio", "ratio_low", "ratio_high") == ["a", "b"]
 
 
 def test_points_only_estimators_get_points_only():

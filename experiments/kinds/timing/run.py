@@ -2,19 +2,26 @@
 
 Samples follow the paper: 3 samples are 3 points; larger counts are equal numbers of points and unit
 directions (for an odd count the extra sample is a point). Estimators that take points only get all samples
-as points. Each size is timed as the median of repeated single calls, and as one batched call over many
-problems divided by their number.
+as points.
+
+Each size is timed in independent blocks. A block takes the fastest of a few single calls (the statistic timing
+tools use against load: interference only ever adds time), the fastest of as many calls of a reference on the
+same machine at the same moment (`A.T @ B` over two (samples, 3) arrays), and one batched call over many problems
+divided by their number. The blocks give each time a median with a distribution-free 95% interval, and the
+ratio to the reference, which carries across machines better than seconds do.
 """
 
 import time
 from functools import partial
 
 import numpy as np
+import pandas as pd
 
 import estimators
 
 from ... import scenes
 from ...config import Experiment
+from ...stats import median_interval
 
 
 def split_samples(n_samples: int, supports_directions: bool) -> tuple[int, int]:
@@ -49,15 +56,21 @@ def _problem(experiment: Experiment, n_points: int, n_directions: int, batch: in
     return inputs
 
 
-def median_seconds(call, repeats: int) -> float:
-    """Median wall time of `repeats` calls, after one warm-up call."""
-    call()
-    times = []
-    for _ in range(repeats):
+def fastest_seconds(call, calls: int) -> float:
+    """The fastest of `calls` timed calls."""
+    best = np.inf
+    for _ in range(calls):
         start = time.perf_counter()
         call()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+def _reference(experiment: Experiment, n_samples: int):
+    """`A.T @ B` over two (n_samples, 3) arrays: one pass over as many numbers as the estimate reads."""
+    rng = scenes.rng_for(experiment, n_samples, 0, 0)
+    a, b = rng.standard_normal((2, n_samples, 3))
+    return partial(np.matmul, a.T, b)
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
@@ -70,15 +83,38 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     timing = experiment.settings.timing
     estimator = estimators.get(name)
     n_points, n_directions = split_samples(n, estimator.supports_directions)
-    repeats = timing.large_repeats if n >= timing.large_from else timing.repeats
-    single = _problem(experiment, n_points, n_directions, 1)
-    median = median_seconds(partial(estimator.estimate, **single), repeats)
+    calls = timing.large_calls if n >= timing.large_from else timing.calls
+    single = partial(estimator.estimate, **_problem(experiment, n_points, n_directions, 1))
+    reference = _reference(experiment, n)
     batch = min(timing.max_batch, timing.batch_elements // n)
-    per_problem = float("nan")
-    if batch >= 2:
-        batched = _problem(experiment, n_points, n_directions, batch)
-        per_problem = median_seconds(partial(estimator.estimate, **batched), max(3, repeats // 5)) / batch
-    return {"timing": [{
-        "estimator": name, "n_samples": n, "n_points": n_points, "n_directions": n_directions, "median_s": median,
-        "per_problem_batched_s": per_problem, "batch_size": batch if batch >= 2 else 0, "repeats": repeats,
-    }]}  # fmt: skip
+    batched = partial(estimator.estimate, **_problem(experiment, n_points, n_directions, batch)) if batch >= 2 else None
+    for call in (single, reference, batched):  # warm-up: first-call costs are not the steady state
+        if call is not None:
+            call()
+    single_calls, reference_calls = (max(calls, round(timing.block_seconds / fastest_seconds(call, 1)))
+                                     for call in (single, reference))  # fmt: skip
+    blocks = []
+    for block in range(timing.blocks):
+        blocks.append({
+            "estimator": name, "n_samples": n, "block": block,
+            "single_s": fastest_seconds(single, single_calls),
+            "reference_s": fastest_seconds(reference, reference_calls),
+            "per_problem_batched_s": fastest_seconds(batched, 1) / batch if batched else float("nan"),
+        })  # fmt: skip
+    row = {"estimator": name, "n_samples": n, "n_points": n_points, "n_directions": n_directions}
+    summary = {**row, **intervals(pd.DataFrame(blocks)), "batch_size": batch if batched else 0, "blocks": timing.blocks}
+    return {"timing": [summary], "blocks": blocks}
+
+
+def intervals(blocks: pd.DataFrame) -> dict[str, float]:
+    """One size's medians over its blocks with their 95% intervals: the single call, its ratio to the reference and
+    the batched time per problem (NaN where there was no batch)."""
+    median, low, high = median_interval(blocks.single_s)
+    ratio, ratio_low, ratio_high = median_interval(blocks.single_s / blocks.reference_s)
+    batched = blocks.per_problem_batched_s.dropna()
+    batched_s, batched_low, batched_high = median_interval(batched) if len(batched) else (float("nan"),) * 3
+    return {
+        "median_s": median, "low_s": low, "high_s": high, "reference_s": float(blocks.reference_s.median()),
+        "ratio": ratio, "ratio_low": ratio_low, "ratio_high": ratio_high,
+        "per_problem_batched_s": batched_s, "batched_low_s": batched_low, "batched_high_s": batched_high,
+    }  # fmt: skip
