@@ -15,7 +15,7 @@ class Timing:
     blocks: int = 9  # independent repeats per size, each the fastest of its calls; medians with 95% intervals
     calls: int = 5  # calls per block at least (of the estimator and, interleaved, of the reference A.T @ B)
     large_calls: int = 1  # calls per block at least for sizes of at least `large_from` samples
-    block_seconds: float = 0.02  # more calls where they are fast: a block's fastest call outlasts short interference
+    block_seconds: float = 0.05  # more calls where they are fast: a block's fastest call outlasts short interference
     large_from: int = 100_000
     batch_elements: int = 300_000  # samples per batched call: batch size = min(max_batch, this // n)
     max_batch: int = 1000

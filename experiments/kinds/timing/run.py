@@ -8,10 +8,14 @@ Each size is timed in independent blocks. A block takes the fastest of a few sin
 tools use against load: interference only ever adds time), the fastest of as many calls of a reference on the
 same machine at the same moment (`A.T @ B` over two (samples, 3) arrays), and one batched call over many problems
 divided by their number. The blocks give each time a median with a distribution-free 95% interval, and the
-ratio to the reference, which carries across machines better than seconds do.
+ratio to the reference, which carries across machines better than seconds do. The built-ins' kernels run on one
+thread here: Fig. 4 is the per-sample cost of an algorithm, not of a machine's cores (which a neighbouring
+process can take).
 """
 
+import contextlib
 import time
+from collections.abc import Iterator
 from functools import partial
 
 import numpy as np
@@ -66,6 +70,22 @@ def fastest_seconds(call, calls: int) -> float:
     return float(best)
 
 
+@contextlib.contextmanager
+def one_thread() -> Iterator[None]:
+    """The compiled kernels on one thread inside the block (results are the same on any number: Sec. 13)."""
+    if estimators.backend.kernels() is None:
+        yield
+        return
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(threads)
+
+
 def _reference(experiment: Experiment, n_samples: int):
     """`A.T @ B` over two (n_samples, 3) arrays: one pass over as many numbers as the estimate reads."""
     rng = scenes.rng_for(experiment, n_samples, 0, 0)
@@ -88,19 +108,19 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     reference = _reference(experiment, n)
     batch = min(timing.max_batch, timing.batch_elements // n)
     batched = partial(estimator.estimate, **_problem(experiment, n_points, n_directions, batch)) if batch >= 2 else None
-    for call in (single, reference, batched):  # warm-up: first-call costs are not the steady state
-        if call is not None:
-            call()
-    single_calls, reference_calls = (max(calls, round(timing.block_seconds / fastest_seconds(call, 1)))
-                                     for call in (single, reference))  # fmt: skip
-    blocks = []
-    for block in range(timing.blocks):
-        blocks.append({
+    with one_thread():
+        for call in (single, reference, batched):  # warm-up: first-call costs are not the steady state
+            if call is not None:
+                call()
+        single_calls, reference_calls = (max(calls, round(timing.block_seconds / fastest_seconds(call, 1)))
+                                         for call in (single, reference))  # fmt: skip
+        batched_calls = max(1, round(timing.block_seconds / fastest_seconds(batched, 1))) if batched else 0
+        blocks = [{
             "estimator": name, "n_samples": n, "block": block,
             "single_s": fastest_seconds(single, single_calls),
             "reference_s": fastest_seconds(reference, reference_calls),
-            "per_problem_batched_s": fastest_seconds(batched, 1) / batch if batched else float("nan"),
-        })  # fmt: skip
+            "per_problem_batched_s": fastest_seconds(batched, batched_calls) / batch if batched else float("nan"),
+        } for block in range(timing.blocks)]  # fmt: skip
     row = {"estimator": name, "n_samples": n, "n_points": n_points, "n_directions": n_directions}
     summary = {**row, **intervals(pd.DataFrame(blocks)), "batch_size": batch if batched else 0, "blocks": timing.blocks}
     return {"timing": [summary], "blocks": blocks}
