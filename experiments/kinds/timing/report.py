@@ -129,13 +129,15 @@ def ordering_phrase(group: list[str]) -> str:
 
 
 def verdicts(table: pd.DataFrame, blocks: pd.DataFrame, sizes: list[int], seed: int) -> dict:
-    """Every judgement the section states: linearity per estimator over all sizes and over the paper's range, and
-    which estimators are fastest at the paper's largest size, alone and batched."""
+    """Every judgement the section states: the paper's claim (`dq` linear over all sizes), linearity per estimator
+    over the paper's range, and which estimators are fastest at the paper's largest size, alone and batched.
+    Over all sizes the other estimators' deviations are reported, not judged: a peer whose cost departs from a
+    line by about the threshold (open3d's, from caches at 1,000,000 points) would be judged by the noise."""
     paper_range = [n for n in sizes if n <= PAPER_MAX_SAMPLES]
     at_end = table[table.n_samples == paper_range[-1]].set_index("estimator")
     fits = _fits(blocks, sizes, seed)
     return {
-        "linear": {name: fit_all.verdict for name, (fit_all, _) in fits.items()},
+        "dq_linear": fits["dq"][0].verdict if "dq" in fits else None,
         "linear_in_paper_range": {name: fit_paper.verdict for name, (_, fit_paper) in fits.items()},
         "fastest": indistinguishable_from_fastest(at_end, "ratio", "ratio_low", "ratio_high"),
         "fastest_batched": indistinguishable_from_fastest(
@@ -179,7 +181,7 @@ def section(ctx, experiment: Experiment) -> str:
             Interval(end.per_problem_batched_s, end.batched_low_s, end.batched_high_s).scaled(1e6, 2),
             fit_all.fixed.scaled(1e6), fit_all.per_sample.scaled(1e9),
             fit_paper.fixed.scaled(1e6), fit_paper.per_sample.scaled(1e9, 0),
-            f"{fit_all.deviation.percent()}: {fit_all.verdict}",
+            fit_all.deviation.percent(),
             f"{fit_paper.deviation.percent()}: {fit_paper.verdict}",
             f"{PAPER_SECONDS_PER_SAMPLE * last / end.median_s:,.0f}",
         ])  # fmt: skip
@@ -229,7 +231,6 @@ def section(ctx, experiment: Experiment) -> str:
         "carries the claim. The right panel of the figure shows the paper's range on linear axes.",
         "",
         _claim_sentence(fits.get("dq"), first, last, n_max),
-        _linear_sentence(judged["linear"], f"{first}-{n_max:,}"),
         _linear_sentence(judged["linear_in_paper_range"], f"{first}-{last}"),
         paper_range_sentence(table, judged, fits, first, last),
         "",
