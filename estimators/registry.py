@@ -92,9 +92,9 @@ class Estimator:
                                  point_weights, direction_weights)  # fmt: skip
             if T is not None:
                 T = self._completed(kernels, T)
-                kernels = None  # the kernel has seen these arrays; if it left them, the numpy path answers
-            if T is not None:
-                return T
+                if T is not None:
+                    return T
+                kernels = None  # the kernel has seen these arrays and left them: the numpy path answers
         problem = self._validated(
             model_points,
             measured_points,
@@ -113,8 +113,10 @@ class Estimator:
     def _completed(self, kernels, outcome) -> np.ndarray | None:
         """The compiled path's answer, with the numpy path's answers to any problems it left; None where the numpy
         path must answer the whole call: a single deferred problem, or deferred ones that are not solvable alone."""
-        if isinstance(outcome, np.ndarray) or outcome is kernels.DEFERRED:
-            return None if outcome is kernels.DEFERRED else outcome
+        if isinstance(outcome, np.ndarray):
+            return outcome
+        if outcome is kernels.DEFERRED:
+            return None
         try:
             problem = self._validated(**outcome.arguments)
             require_determined(problem, "raise")

@@ -366,24 +366,15 @@ def symmetric_eigen3(S: np.ndarray, values: np.ndarray, vectors: np.ndarray) -> 
         if a01 * a01 + a02 * a02 + a12 * a12 <= (EPS * EPS / 4) * (a00 * a00 + a11 * a11 + a22 * a22):
             break
         if a01 != 0:  # plane (0, 1), the other index 2
-            c, s = _jacobi_rotation(a00, a11, a01)
-            t = s / c
-            a00, a11 = a00 - t * a01, a11 + t * a01
-            a02, a12 = c * a02 - s * a12, s * a02 + c * a12
+            a00, a11, a02, a12, c, s = _eliminate(a00, a11, a01, a02, a12)
             a01 = 0.0
             _rotate_columns(vectors, 0, 1, c, s)
         if a02 != 0:  # plane (0, 2), the other index 1
-            c, s = _jacobi_rotation(a00, a22, a02)
-            t = s / c
-            a00, a22 = a00 - t * a02, a22 + t * a02
-            a01, a12 = c * a01 - s * a12, s * a01 + c * a12
+            a00, a22, a01, a12, c, s = _eliminate(a00, a22, a02, a01, a12)
             a02 = 0.0
             _rotate_columns(vectors, 0, 2, c, s)
         if a12 != 0:  # plane (1, 2), the other index 0
-            c, s = _jacobi_rotation(a11, a22, a12)
-            t = s / c
-            a11, a22 = a11 - t * a12, a22 + t * a12
-            a01, a02 = c * a01 - s * a02, s * a01 + c * a02
+            a11, a22, a01, a02, c, s = _eliminate(a11, a22, a12, a01, a02)
             a12 = 0.0
             _rotate_columns(vectors, 1, 2, c, s)
     order = _descending(a00, a11, a22)
@@ -391,6 +382,15 @@ def symmetric_eigen3(S: np.ndarray, values: np.ndarray, vectors: np.ndarray) -> 
     _permute_columns(vectors, order)
     for rank in range(3):
         values[rank] = diagonal[order[rank]]
+
+
+@njit(cache=True, inline="always")
+def _eliminate(app: float, aqq: float, apq: float, arp: float, arq: float) -> tuple:
+    """One Jacobi rotation zeroing a_pq of a symmetric 3x3 (r the third index): the new a_pp, a_qq, a_rp, a_rq
+    and the rotation's (c, s)."""
+    c, s = _jacobi_rotation(app, aqq, apq)
+    t = s / c
+    return app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq, c, s
 
 
 @njit(cache=True, inline="always")

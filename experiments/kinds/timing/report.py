@@ -133,9 +133,11 @@ def verdicts(table: pd.DataFrame, blocks: pd.DataFrame, sizes: list[int], seed: 
     over the paper's range, and which estimators are fastest at the paper's largest size, alone and batched.
     Over all sizes the other estimators' deviations are reported, not judged: a peer whose cost departs from a
     line by about the threshold (open3d's, from caches at 1,000,000 points) would be judged by the noise."""
-    paper_range = [n for n in sizes if n <= PAPER_MAX_SAMPLES]
-    at_end = table[table.n_samples == paper_range[-1]].set_index("estimator")
-    fits = _fits(blocks, sizes, seed)
+    return _judged(table, _fits(blocks, sizes, seed), max(n for n in sizes if n <= PAPER_MAX_SAMPLES))
+
+
+def _judged(table: pd.DataFrame, fits: dict[str, tuple[Fit, Fit]], last: int) -> dict:
+    at_end = table[table.n_samples == last].set_index("estimator")
     return {
         "dq_linear": fits["dq"][0].verdict if "dq" in fits else None,
         "linear_in_paper_range": {name: fit_paper.verdict for name, (_, fit_paper) in fits.items()},
@@ -168,7 +170,7 @@ def section(ctx, experiment: Experiment) -> str:
     paper_range = [n for n in sizes if n <= PAPER_MAX_SAMPLES]
     first, last, n_max = paper_range[0], paper_range[-1], max(sizes)
     fits = _fits(blocks, sizes, experiment.seed)
-    judged = verdicts(table, blocks, sizes, experiment.seed)
+    judged = _judged(table, fits, last)
     by_size = table.set_index(["estimator", "n_samples"])
     rows = []
     for name, (fit_all, fit_paper) in fits.items():
