@@ -23,6 +23,7 @@ from .errors import (
 from .moments import Moments
 from .problem import Problem, validate
 from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register, unavailable
+from .uncertainty import covariance, pose_standard_deviations
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -36,8 +37,10 @@ __all__ = [
     "Moments",
     "PluginUnavailableError",
     "Problem",
+    "covariance",
     "get",
     "names",
+    "pose_standard_deviations",
     "register",
     "unavailable",
     "validate",
