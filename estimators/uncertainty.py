@@ -61,7 +61,12 @@ def covariance(
         estimator="covariance",
     )
     T = _transform(transform)
-    batch = np.broadcast_shapes(problem.batch_shape, T.shape[:-2])
+    try:
+        batch = np.broadcast_shapes(problem.batch_shape, T.shape[:-2])
+    except ValueError:
+        raise InvalidInputError(
+            f"the leading (batch) dimensions do not broadcast: features {problem.batch_shape}, transform {T.shape}"
+        ) from None
     if not np.isfinite(problem.model_points).all():
         bad = ~np.isfinite(np.broadcast_to(problem.model_points, (*batch, *problem.model_points.shape[-2:])))
         where = batch_location(bad.any(axis=(-2, -1)), batch)
@@ -73,13 +78,19 @@ def covariance(
     R_transposed = np.swapaxes(T[..., :3, :3], -1, -2)
     rotated_points, rotated_directions = problem.model_points @ R_transposed, problem.model_directions @ R_transposed
     b, a = problem.point_weights, problem.direction_weights
-    information = _point_block(rotated_points, b, np.ones(3)) + _direction_block(rotated_directions, a, np.ones(3))
-    noise = _point_block(rotated_points, b**2, point_variance) + _direction_block(
-        rotated_directions, a**2, direction_variance
-    )
+    # Moments about the weighted centroid w, not the origin: raw second moments of a cloud far from the origin
+    # cancel (eps (|w| / spread)^2 relative). With dt_c = dt - [w]x delta the information is block-diagonal;
+    # x = A x_c, A = [[I, 0], [[w]x, I]], maps the covariance back exactly.
+    total = b.sum(axis=-1)[..., None]
+    centroid = np.einsum("...n,...ni->...i", b, rotated_points) / np.where(total > 0, total, 1.0)
+    centred = rotated_points - centroid[..., None, :]
+    information = _point_block(centred, b, np.ones(3)) + _direction_block(rotated_directions, a, np.ones(3))
+    noise = _point_block(centred, b**2, point_variance) + _direction_block(rotated_directions, a**2, direction_variance)
     _require_observable(information, batch)
     inverse = np.linalg.inv(information)
-    return inverse @ noise @ inverse
+    shift = np.broadcast_to(np.eye(6), (*batch, 6, 6)).copy()
+    shift[..., 3:, :3] = dualquat.K(centroid)
+    return shift @ inverse @ noise @ inverse @ np.swapaxes(shift, -1, -2)
 
 
 def pose_standard_deviations(covariance: np.ndarray, transform) -> np.ndarray:
@@ -133,11 +144,12 @@ def _rotation_block(second_moment: np.ndarray, variance: np.ndarray) -> np.ndarr
 def _point_block(rotated: np.ndarray, c: np.ndarray, variance: np.ndarray) -> np.ndarray:
     """sum_j c_j J_j^T S J_j for J_j = [-[v_j]x, I]: [[sum c [v]x^T S [v]x, [m1]x S], [-S [m1]x, m0 S]]."""
     m0 = c.sum(axis=-1)
-    m1 = np.einsum("...n,...ni->...i", c, rotated)
-    m2 = np.einsum("...n,...ni,...nj->...ij", c, rotated, rotated)
+    weighted = c[..., None] * rotated
+    m1 = weighted.sum(axis=-2)
+    m2 = np.swapaxes(weighted, -1, -2) @ rotated
     S = np.diag(variance)
     cross = dualquat.K(m1) @ S
-    block = np.zeros((*m0.shape, 6, 6))
+    block = np.zeros((*m1.shape[:-1], 6, 6))  # m1's shape: a model shared by a batch of transforms broadcasts
     block[..., :3, :3] = _rotation_block(m2, variance)
     block[..., :3, 3:] = cross
     block[..., 3:, :3] = np.swapaxes(cross, -1, -2)
@@ -148,7 +160,7 @@ def _point_block(rotated: np.ndarray, c: np.ndarray, variance: np.ndarray) -> np
 def _direction_block(rotated: np.ndarray, c: np.ndarray, variance: np.ndarray) -> np.ndarray:
     block = np.zeros((*rotated.shape[:-2], 6, 6))
     if rotated.shape[-2]:
-        block[..., :3, :3] = _rotation_block(np.einsum("...n,...ni,...nj->...ij", c, rotated, rotated), variance)
+        block[..., :3, :3] = _rotation_block(np.swapaxes(c[..., None] * rotated, -1, -2) @ rotated, variance)
     return block
 
 
