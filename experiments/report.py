@@ -108,22 +108,85 @@ def which_estimator_section(ctx: Context, experiments: list[Experiment]) -> str:
 
 
 def environment_section(ctx: Context, experiments: list[Experiment]) -> str:
-    lines = ["## Environment", ""]
-    for experiment in experiments:
-        record = ctx.provenance(experiment.name)
-        packages = ", ".join(f"{k} {v}" for k, v in record["packages"].items())
-        machine = record["machine"]
-        lock = record.get("environment", {})
-        differs = lock.get("differs_from_lock", {})
-        locked = "the locked environment" if not differs else f"{len(differs)} package(s) off the lock"
-        lines.append(
-            f"- `{experiment.name}`: config sha256 `{record['config_sha256'][:12]}`, commit "
-            f"`{record['git_commit'][:12]}`{' (with uncommitted changes)' if record['git_dirty'] else ''}; "
-            f"Python {machine['python']} on "
-            f"{machine['platform']} ({machine['processor']}, {machine['cpu_count']} CPUs); {locked}; "
-            f"built-ins on the {record.get('backend', 'numpy')} path; {packages}."
-        )
-    return "\n".join(lines) + "\n"
+    """Where the result sets were made: each fact once when every set shares it, else every distinct value with
+    the sets that have it, so that a report mixing commits or machines says so."""
+    records = {e.name: ctx.provenance(e.name) for e in experiments}
+    lines = ["## Environment", "", "Each fact holds for every result set unless the sets are listed by value.", ""]
+    for label, describe in ENVIRONMENT_FACTS:
+        lines += _fact_lines(label, {name: describe(record) for name, record in records.items()})
+    configs = ", ".join(f"`{name}` `{record['config_sha256'][:12]}`" for name, record in records.items())
+    return "\n".join([*lines, f"- Config sha256: {configs}."] if records else lines) + "\n"
+
+
+def _fact_lines(label: str, values: dict[str, str]) -> list[str]:
+    """One line for a fact every set shares; a line per distinct value, naming its sets, where they differ."""
+    sets: dict[str, list[str]] = {}
+    for name, value in values.items():
+        sets.setdefault(value, []).append(name)
+    if len(sets) <= 1:
+        return [f"- {label}: {value}." for value in sets]
+    return [f"- {label} differs between the result sets:"] + [
+        f"  - {value}: " + ", ".join(f"`{name}`" for name in names) + "." for value, names in sets.items()
+    ]
+
+
+def _commit(record: dict) -> str:
+    commit = record.get("git_commit")
+    if commit is None:
+        return f"not recorded ({record.get('git_unavailable', 'no reason recorded')})"
+    if not record.get("git_dirty"):
+        return f"`{commit[:12]}`"
+    count = record.get("git_dirty_files")  # absent from records made before it was counted
+    if count is None:
+        return f"`{commit[:12]}` (dirty)"
+    return f"`{commit[:12]}` (dirty: {count} file{'' if count == 1 else 's'})"
+
+
+def _machine(record: dict) -> str:
+    machine = record["machine"]
+    model = machine.get("cpu_model", f"{machine['processor']}, model not recorded")
+    return f"{model}, {machine['cpu_count']} logical cores; {machine['platform']}"
+
+
+def _linear_algebra(record: dict) -> str:
+    found = record.get("linear_algebra")
+    if found is None:
+        return "not recorded"
+    blas, lapack = (f"{found[api]['name']} {found[api]['version']}" for api in ("blas", "lapack"))
+    built = f"numpy built with {blas}" + ("" if lapack == blas else f" (LAPACK {lapack})")
+    runtime = ", ".join(
+        f"{lib['internal_api']} {lib['version']} with {lib['architecture']} kernels on {lib['num_threads']} threads"
+        f" ({lib['threading_layer']})"
+        for lib in found["runtime"]
+    )
+    if not runtime:
+        return f"{built}; kernels and threads not recorded ({found['runtime_unavailable']})"
+    return f"{built}; running {runtime}"
+
+
+def _simd(record: dict) -> str:
+    simd = record.get("linear_algebra", {}).get("numpy_simd")
+    if simd is None:
+        return "not recorded"
+    return f"baseline {', '.join(simd['baseline']) or 'none'}, dispatched {', '.join(simd['found']) or 'none'}"
+
+
+def _software(record: dict) -> str:
+    packages = ", ".join(f"{k} {v}" for k, v in record["packages"].items())
+    differs = record.get("environment", {}).get("differs_from_lock", {})
+    off = ", ".join(f"{name} {v['installed']} for {v['locked']}" for name, v in differs.items())
+    locked = f"{len(differs)} package(s) off the lock: {off}" if differs else "the locked environment"
+    return f"Python {record['machine']['python']}, {packages}; {locked}"
+
+
+ENVIRONMENT_FACTS = (
+    ("Commit", _commit),
+    ("Machine", _machine),
+    ("BLAS/LAPACK", _linear_algebra),
+    ("numpy SIMD", _simd),
+    ("Software", _software),
+    ("Built-in estimators", lambda record: f"on the {record.get('backend', 'numpy')} path"),
+)
 
 
 def _missing(config_dir: Path, present: list[Experiment]) -> str:

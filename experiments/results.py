@@ -13,13 +13,21 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .config import Experiment, Output, build_experiment
+from .paths import PAPER_DIR, RESULTS_DIR
 
 PACKAGES = ("rigidbench", "numpy", "scipy", "numba", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
 ROOT = Path(__file__).resolve().parents[1]
 LOCK_FILE = ROOT / "requirements.lock"
+# The commit is asked of the checkout holding this file, wherever the command is run from.
+CODE_FILE = Path(__file__).resolve()
+# What a run writes into the checkout: changes there are its product, not a change to the code.
+COMMITTED_OUTPUTS = (RESULTS_DIR, PAPER_DIR)
+DIRTY_PATHS_KEPT = 20
+RUNTIME_BLAS_FIELDS = ("internal_api", "version", "architecture", "threading_layer", "num_threads")
 
 
 def _installed(package: str) -> str:
@@ -51,28 +59,143 @@ def environment() -> dict[str, Any]:
     return {"lock_sha256": hashlib.sha256(LOCK_FILE.read_bytes()).hexdigest(), "differs_from_lock": differs}
 
 
-def _git(*args: str) -> str:
+class GitUnavailableError(Exception):
+    """Why no commit can be recorded: git is missing, or the code is not in (or not tracked by) a checkout."""
+
+
+def _git(*args: str, cwd: Path | None = None) -> str:
+    cwd = CODE_FILE.parent if cwd is None else cwd
     try:
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+        return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout
+    except FileNotFoundError:
+        raise GitUnavailableError("git is not installed") from None
+    except OSError as error:
+        raise GitUnavailableError(f"git cannot be run: {error}") from None
+    except subprocess.CalledProcessError as error:
+        said = error.stderr.strip().splitlines() or [f"exit status {error.returncode}"]
+        raise GitUnavailableError(f"`git {' '.join(args)}` in {cwd} failed: {said[0]}") from None
 
 
-def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, Any]:
+def git_state(out_dir: Path | None = None) -> dict[str, Any]:
+    """The commit of the checkout that holds this code and the tracked files changed since (the first
+    DIRTY_PATHS_KEPT of them), or null fields and the reason when there is no such checkout.
+
+    The committed results, the report and `out_dir` are left out: the run itself writes them.
+    """
+    try:
+        top = Path(_git("rev-parse", "--show-toplevel").strip()).resolve()
+        # A copy of the code (an installed package) inside some other checkout would name that checkout's commit.
+        if not _git("ls-files", "--", CODE_FILE.name).strip():
+            raise GitUnavailableError(f"{CODE_FILE} is not tracked by the checkout {top}: the code is a copy")
+        commit = _git("rev-parse", "--verify", "HEAD").strip()
+        changed = _changed_paths(top, [*COMMITTED_OUTPUTS, *([out_dir] if out_dir is not None else [])])
+    except GitUnavailableError as error:
+        return {
+            "git_commit": None,
+            "git_dirty": None,
+            "git_dirty_files": None,
+            "git_dirty_paths": [],
+            "git_unavailable": str(error),
+        }
+    return {
+        "git_commit": commit,
+        "git_dirty": bool(changed),
+        "git_dirty_files": len(changed),
+        "git_dirty_paths": changed[:DIRTY_PATHS_KEPT],
+        "git_unavailable": None,
+    }
+
+
+def _changed_paths(top: Path, outputs: list[Path]) -> list[str]:
+    """Tracked files of the checkout `top` that differ from its commit, staged or not, outside `outputs`.
+
+    Untracked files cannot change a result without a tracked change beside them (built-ins and kinds are imported
+    by name, plugins are installed packages recorded under "estimators", the config is stored whole), so they are
+    not counted.
+    """
+    inside = [p for p in map(Path.resolve, outputs) if p != top and p.is_relative_to(top)]
+    excluded = [f":(exclude,literal){p.relative_to(top).as_posix()}" for p in inside]
+    # --no-optional-locks: a provenance record must not take the index lock from a git command run beside it.
+    status = _git(
+        "--no-optional-locks", "status", "--porcelain=v1", "-z", "--untracked-files=no", "--", ".", *excluded, cwd=top
+    )
+    entries, paths = iter(status.split("\0")), []
+    for entry in entries:
+        if entry:
+            paths.append(entry[3:])
+            if "R" in entry[:2] or "C" in entry[:2]:
+                next(entries)  # a rename's or copy's source path follows
+    return sorted(paths)
+
+
+def cpu_model() -> str:
+    """The CPU's model name where Linux reports it, else the processor or architecture Python knows: rounding-level
+    results differ between CPUs of one architecture (Sec. 12)."""
+    return _cpuinfo_model(Path("/proc/cpuinfo")) or platform.processor() or platform.machine() or "unknown"
+
+
+def _cpuinfo_model(cpuinfo: Path) -> str | None:
+    try:
+        names = re.findall(r"^model name\s*:\s*(\S.*?)\s*$", cpuinfo.read_text(), flags=re.MULTILINE)
+    except OSError:
+        return None
+    return names[0] if names else None
+
+
+def linear_algebra() -> dict[str, Any]:
+    """The BLAS and LAPACK numpy was built against, numpy's SIMD extensions, and the BLAS loaded at run time with
+    its kernels and threads (where threadpoolctl, optional, can tell): what rounding-level results depend on."""
+    config = np.show_config(mode="dicts")
+    build, simd = config.get("Build Dependencies", {}), config.get("SIMD Extensions", {})
+    return {
+        "blas": _build_library(build.get("blas", {})),
+        "lapack": _build_library(build.get("lapack", {})),
+        "numpy_simd": {"baseline": list(simd.get("baseline", [])), "found": list(simd.get("found", []))},
+        **_runtime_blas(),
+    }
+
+
+def _build_library(entry: Mapping[str, Any]) -> dict[str, str | None]:
+    # Build paths are the build machine's; OpenBLAS's build configuration names the build machine's core, not the
+    # kernels chosen at run time, so it is kept apart from the runtime record.
+    return {
+        "name": str(entry.get("name", "unknown")),
+        "version": str(entry.get("version", "unknown")),
+        "build_config": entry.get("openblas configuration"),
+    }
+
+
+def _runtime_blas() -> dict[str, Any]:
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return {"runtime": [], "runtime_unavailable": "threadpoolctl is not installed"}
+    loaded = [lib for lib in threadpool_info() if lib.get("user_api") == "blas"]
+    # numpy's own copy; failing that (numpy linked to a system BLAS), every BLAS loaded, another package's included.
+    chosen = [lib for lib in loaded if _in_numpy(Path(lib.get("filepath", "")))] or loaded
+    runtime = sorted(({k: lib.get(k) for k in RUNTIME_BLAS_FIELDS} for lib in chosen), key=str)
+    return {"runtime": runtime, "runtime_unavailable": None if runtime else "threadpoolctl found no BLAS loaded"}
+
+
+def _in_numpy(library: Path) -> bool:
+    """Whether a shared library ships with numpy (inside its package, or its wheel's numpy.libs beside it)."""
+    package = Path(np.__file__).resolve().parent
+    return any(library.resolve().is_relative_to(folder) for folder in (package, package.with_name("numpy.libs")))
+
+
+def provenance(experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None) -> dict[str, Any]:
     """What produced a result set: the effective config and its hash, the sha256 of each file of the set, the
-    code's commit, the backend the built-ins ran on, the packages (and how they differ from the lock file) and the
-    machine.
+    code's commit and its uncommitted changes (`git_state`; `out_dir` is where the set is written), the backend the
+    built-ins ran on, the packages (and how they differ from the lock file), the machine and its linear algebra.
 
-    Nothing here changes from one run to the next on the same checkout and machine.
+    Nothing here changes from one run to the next on the same checkout and machine. `check_provenance` reads only
+    the config's and the files' hashes, so a set made on another commit or machine is compared, not refused.
     """
     return {
         "experiment": experiment.name,
         "config_sha256": experiment.digest,
         "files": {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())},
-        "git_commit": _git("rev-parse", "HEAD"),
-        # Uncommitted changes to the code; regenerated results and the report do not count.
-        "git_dirty": _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!results", ":!paper")
-        not in ("", "unknown"),
+        **git_state(out_dir),
         "packages": {package: _installed(package) for package in PACKAGES},
         "estimators": _estimator_sources(experiment),
         "backend": _backend(),
@@ -81,8 +204,10 @@ def provenance(experiment: Experiment, files: Mapping[str, str]) -> dict[str, An
             "python": platform.python_version(),
             "platform": platform.platform(),
             "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(),
+            "cpu_model": cpu_model(),
+            "cpu_count": os.cpu_count(),  # logical cores
         },
+        "linear_algebra": linear_algebra(),
         "config": experiment.as_dict(),
     }
 
@@ -114,9 +239,10 @@ def provenance_name(experiment: Experiment) -> str:
     return f"{experiment.name}.provenance.json"
 
 
-def result_set(experiment: Experiment, files: Mapping[str, str]) -> dict[str, str]:
-    """An experiment's files (name -> text) with its provenance added: the unit `resultset.publish` writes."""
-    record = json.dumps(provenance(experiment, files), indent=2, sort_keys=True) + "\n"
+def result_set(experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None) -> dict[str, str]:
+    """An experiment's files (name -> text) with its provenance added: the unit `resultset.publish` writes (into
+    `out_dir`, which the record's count of changed files leaves out)."""
+    record = json.dumps(provenance(experiment, files, out_dir), indent=2, sort_keys=True) + "\n"
     return {**files, provenance_name(experiment): record}
 
 
