@@ -10,7 +10,7 @@ instead of returning a wrong answer.
 """
 
 # The built-in estimators register themselves on import.
-from . import arun_svd, dq, faugeras_hebert, horn_orthonormal, horn_quaternion  # noqa: F401
+from . import arun_svd, dq, faugeras_hebert, historical, horn_orthonormal, horn_quaternion  # noqa: F401
 from .errors import (
     DegenerateInputError,
     EstimatorContractError,

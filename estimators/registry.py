@@ -45,7 +45,9 @@ class Estimator:
 
     `supports_weights` is False for solvers that ignore weights (they then reject unequal weights), and
     `joint_optimum` is False for solvers that do not minimise the joint point-and-direction cost (the
-    Faugeras-Hebert separate solve); the conformance kit reads both to decide which checks apply.
+    Faugeras-Hebert separate solve); the conformance kit reads both to decide which checks apply. `historical`
+    marks a deliberately defective variant (`estimators.historical`): reachable by name through `get`, never
+    part of `names()` or of any default set (docs/design.md, Sec. 9).
     """
 
     name: str
@@ -56,6 +58,7 @@ class Estimator:
     takes: Literal["arrays", "moments"] = "arrays"
     supports_weights: bool = True
     joint_optimum: bool = True
+    historical: bool = False
     origin: str = ""
     package: str = ""  # the distribution it comes from, and its version
     version: str = ""
@@ -257,9 +260,10 @@ class _Registry:
                 continue
             self.add(estimator)
 
-    def names(self) -> list[str]:
+    def names(self, historical: bool = False) -> list[str]:
+        """The sorted names of the estimators that are (historical=True) or are not historical variants."""
         self._load_entry_points()
-        return sorted(self._estimators)
+        return sorted(n for n, e in self._estimators.items() if e.historical == historical)
 
     def get(self, name: str) -> Estimator:
         if name not in self._estimators:  # plugins load when first needed: a built-in does not import open3d
@@ -267,7 +271,9 @@ class _Registry:
         try:
             return self._estimators[name]
         except KeyError:
-            raise KeyError(f"no estimator named {name!r}; available: {', '.join(sorted(self._estimators))}") from None
+            variants = self.names(historical=True)
+            historical = f" (historical variants: {', '.join(variants)})" if variants else ""
+            raise KeyError(f"no estimator named {name!r}; available: {', '.join(self.names())}{historical}") from None
 
     def remove(self, name: str) -> None:
         del self._estimators[name]
@@ -298,9 +304,10 @@ def as_estimator(
     """Wrap an estimator instance, a class or factory (called with no arguments) or a plain function.
 
     Metadata comes from keyword overrides first, then from attributes of the object (`summary`, `reference`,
-    `supports_directions`, `supports_weights`, `joint_optimum`, `takes`), then from defaults: the first line
-    of the docstring as summary, points only, weights supported. `compiled=True` (built-ins only) gives the
-    estimator the compiled kernel registered under its name in `backend.COMPILED_METHODS`.
+    `supports_directions`, `supports_weights`, `joint_optimum`, `historical`, `takes`), then from defaults: the
+    first line of the docstring as summary, points only, weights supported, not historical. `compiled=True`
+    (built-ins only) gives the estimator the compiled kernel registered under its name in
+    `backend.COMPILED_METHODS`.
     """
     if isinstance(target, Estimator):
         return dataclasses.replace(target, name=name, origin=origin, package=package, version=version)
@@ -327,6 +334,7 @@ def as_estimator(
         supports_directions=bool(attribute("supports_directions", False)),
         supports_weights=bool(attribute("supports_weights", True)),
         joint_optimum=bool(attribute("joint_optimum", True)),
+        historical=bool(attribute("historical", False)),
         takes=attribute("takes", "arrays"),
         kernel=backend.COMPILED_METHODS.index(name) if metadata_overrides.get("compiled") else -1,
         solver=solver,
@@ -354,8 +362,15 @@ def register(name: str, **metadata_overrides: Any) -> Callable[[Any], Any]:
 
 
 def names() -> list[str]:
-    """The sorted names of all registered estimators (entry points load on first use)."""
+    """The sorted names of the registered estimators, without the historical variants (entry points load on first
+    use): what "all estimators" means everywhere."""
     return REGISTRY.names()
+
+
+def historical_names() -> list[str]:
+    """The sorted names of the historical variants: deliberately defective estimators, registered so that a defect
+    can be run by name (`get`), and left out of `names()` and every set built on it."""
+    return REGISTRY.names(historical=True)
 
 
 def unavailable() -> dict[str, str]:
@@ -370,7 +385,8 @@ def get(name: str) -> Estimator:
 
 
 def builtin_names() -> list[str]:
-    """The sorted names of the estimators this package registers itself (not its peers, not plugins)."""
+    """The sorted names of the estimators this package registers itself (not its peers, plugins or historical
+    variants)."""
     return sorted(n for n in names() if REGISTRY.get(n).origin.startswith(f"{BUILT_IN_PACKAGE}."))
 
 

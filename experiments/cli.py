@@ -10,17 +10,23 @@ from pathlib import Path
 
 import estimators
 from estimators.checks import run_checks
+from estimators.registry import historical_names
 
 
 def _list(args: argparse.Namespace) -> int:
-    for name in estimators.names():
+    selected = historical_names() if args.historical else estimators.names()
+    width = max([18, *(len(name) + 1 for name in selected)])
+    for name in selected:
         estimator = estimators.get(name)
         features = "points + directions" if estimator.supports_directions else "points only"
-        print(f"{name:<18} {estimator.summary}")
-        print(f"{'':<18} [{features}; {estimator.origin}]")
-        print(f"{'':<18} {estimator.reference}")
-    for name, reason in sorted(estimators.unavailable().items()):
-        print(f"{name:<18} (not available: {reason})")
+        if estimator.historical:
+            features = f"historical, deliberately defective; {features}"
+        print(f"{name:<{width}} {estimator.summary}")
+        print(f"{'':<{width}} [{features}; {estimator.origin}]")
+        print(f"{'':<{width}} {estimator.reference}")
+    if not args.historical:
+        for name, reason in sorted(estimators.unavailable().items()):
+            print(f"{name:<{width}} (not available: {reason})")
     return 0
 
 
@@ -162,7 +168,13 @@ DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shar
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
-    commands.add_parser("list", help="list the registered estimators").set_defaults(run=_list)
+    listing = commands.add_parser("list", help="list the registered estimators")
+    listing.add_argument(
+        "--historical",
+        action="store_true",
+        help="list the historical variants instead: deliberately defective SVDs, candidates for Table 3's SVD column",
+    )
+    listing.set_defaults(run=_list)
     check = commands.add_parser("check", help="run the conformance kit on estimators (default: all)")
     check.add_argument("names", nargs="*", metavar="NAME", help="registered estimator names")
     check.set_defaults(run=_check)
