@@ -164,7 +164,8 @@ class Experiment:
         if self.figure and not plain_file_name(self.figure, ".svg"):
             out.append(("figure", "a plain .svg file name (no folder, not hidden): it goes into the report folder"))
         if self.figure and not self.kind_spec.draws_figure:
-            out.append(("figure", f"no figure: a {self.kind} experiment draws none (leave the key out)"))
+            article = "an" if self.kind[0] in "aeiou" else "a"
+            out.append(("figure", f"no figure: {article} {self.kind} experiment draws none (leave the key out)"))
         if isinstance(self.estimators, list):
             if not self.estimators:
                 out.append(("estimators", 'at least one estimator name, or "all"'))

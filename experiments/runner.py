@@ -7,6 +7,7 @@ import pandas as pd
 from tqdm import tqdm
 
 import estimators
+from estimators.registry import historical_names
 
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
@@ -16,14 +17,14 @@ from .resultset import check_writable_folder, publish
 
 
 def estimator_names(experiment: Experiment) -> list[str]:
-    """The experiment's estimators: every registered one for "all", else the listed ones (which must exist)."""
+    """The experiment's estimators: every registered one for "all", else the listed ones (which must exist; a
+    historical variant runs only when named)."""
     if experiment.estimators == "all":
         return estimators.names()
-    unknown = [n for n in experiment.estimators if n not in estimators.names()]
+    known = estimators.names() + historical_names()
+    unknown = [n for n in experiment.estimators if n not in known]
     if unknown:
-        raise ConfigError(
-            f"{experiment.name}.toml", "estimators", "registered names: " + ", ".join(estimators.names()), unknown
-        )
+        raise ConfigError(f"{experiment.name}.toml", "estimators", "registered names: " + ", ".join(known), unknown)
     return list(experiment.estimators)
 
 
@@ -54,7 +55,7 @@ def run(experiment: Experiment, out_dir: Path, data_dir: Path | None = None) -> 
     check_writable_folder(out_dir)
     results = tables(experiment, estimator_names(experiment), data_dir)
     files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
-    return publish(out_dir, result_set(experiment, files))
+    return publish(out_dir, result_set(experiment, files, out_dir))
 
 
 def reproduce(

@@ -26,6 +26,14 @@ def test_shipped_configs_load():
     assert {"table3", "fig4"} <= set(names)
 
 
+def test_a_kind_without_a_figure_refuses_one(tmp_path):
+    text = (CONFIG_DIR / "table3_aggregation.toml").read_text()
+    text = text.replace("sizes = [5, 10, 20, 30]", 'sizes = [5, 10, 20, 30]\nfigure = "a.svg"')
+    with pytest.raises(ConfigError) as error:
+        load(_write(tmp_path, text, name="table3_aggregation"))
+    assert "figure" in str(error.value) and "an aggregation experiment draws none" in str(error.value)
+
+
 def test_defaults_come_from_code(tmp_path):
     minimal = """
 name = "table3"
@@ -38,6 +46,9 @@ identifiers = ["estimator"]
 [outputs.agreement]
 file = "b.csv"
 identifiers = ["estimator"]
+[outputs.limits]
+file = "c.csv"
+identifiers = ["method"]
 """
     experiment = load(_write(tmp_path, minimal))
     settings = experiment.settings
@@ -55,7 +66,7 @@ identifiers = ["estimator"]
         (lambda t: t.replace("noise_draws = 20", "noise_draws = 1"), "trials.noise_draws", "at least 2"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = [5, 40]"), "sizes", "at most 32 points"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = []"), "sizes", "non-empty"),
-        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'timing'"),
+        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'geometry-sensitivity'"),
         (lambda t: t.replace('model = "feeder"', 'model = "teapot"'), "scene.model", "one of 'feeder'"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [3.0, 4.0]"), "motion.axis", "a list of 3"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [0, 0, 0]"), "motion.axis", "non-zero"),
@@ -105,9 +116,9 @@ identifiers = ["estimator"]
             "table3.csv is named twice",
         ),
         (
-            lambda t: t.replace("sizes = [5, 10, 20, 30]", 'sizes = [5, 10, 20, 30]\nfigure = "table3.svg"'),
+            lambda t: t.replace('figure = "table3.svg"', 'figure = "table3.png"'),
             "figure",
-            "a monte-carlo experiment draws none",
+            "a plain .svg file name",
         ),
         # Columns that the table does not have.
         (

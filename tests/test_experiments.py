@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -18,6 +19,17 @@ from experiments.config import CONFIG_DIR, Experiment, all_configs, load
 # Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
     "table3": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
+    "table3_geometry": {
+        "sizes": [10, 30],
+        "trials": {"point_sets": 3, "noise_draws": 4},
+        "sensitivity": {"random_shapes": 1, "surface_shapes": 1, "replications": 100},
+    },
+    "table3_aggregation": {
+        "sizes": [10, 30],
+        "trials": {"point_sets": 3, "noise_draws": 4},
+        "aggregation_study": {"replications": 20},
+    },
+    "table3_svd_variants": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
     "fig4": {"sizes": [3, 6, 30, 2000], "timing": {"blocks": 6, "calls": 2}},
     "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},
     "degenerate": {"degenerate_study": {"closeness": [1e-2, 1e-8], "trials": 5}},
@@ -221,9 +233,11 @@ def test_provenance_records_config_code_and_machine(reproduced):
 
 def test_report_shows_published_and_regenerated_values(reproduced):
     report = (reproduced / "paper" / "report.md").read_text()
-    assert "| 5 | published SVD | 1.434 | 3.013 | 1.190 | 0.147 |" in report
-    assert "| 5 | `dq` |" in report and "x DQ)" in report
+    # N, parameter, regenerated (interval), first order, limit, published DQ, ratio (interval), verdict, SVD...
+    assert re.search(r"\| 5 \| x \| [0-9.]+ \([0-9.]+-[0-9.]+\) \| [0-9.]+ \| 0\.224 \| 0\.461 \| ", report)
+    assert "| 1.434 |" in report and "| 3.013 |" in report
     assert "does not reproduce" in report and "reconstruction" in report
+    assert "![Table 3 regenerated](table3.svg)" in report
     assert "![Fig. 4 regenerated](fig4.svg)" in report
     assert "mean of" not in report.lower() or "averaged over" in report
 
@@ -253,13 +267,14 @@ def test_a_new_config_of_an_existing_kind_needs_no_code(tmp_path):
     configs.mkdir()
     text = (CONFIG_DIR / "table3.toml").read_text().replace('name = "table3"', 'name = "table3_small"')
     text = text.replace('file = "table3.csv"', 'file = "small.csv"').replace('"table3_agreement.csv"', '"small_a.csv"')
+    text = text.replace('"table3_limits.csv"', '"small_l.csv"').replace('"table3.svg"', '"small.svg"')
     (configs / "table3_small.toml").write_text(text)
     out = tmp_path / "results"
     overrides = {"sizes": [5], "trials": {"point_sets": 2, "noise_draws": 3}, "estimators": ["dq", "arun-svd"]}
     experiment = load(configs / "table3_small.toml", overrides=overrides)
     runner.reproduce(out, out / "paper", config_dir=configs, experiments=[experiment])
     report = (out / "paper" / "report.md").read_text()
-    assert "(`table3_small`)" in report and "| 5 | `dq` |" in report
+    assert "(`table3_small`)" in report and "| 5 | theta (deg) |" in report
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
     assert results.diff_results(out, copy, [experiment]) == []

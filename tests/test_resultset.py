@@ -32,7 +32,7 @@ def _files(folder: Path) -> dict[str, str]:
 def _assert_whole(folder: Path) -> None:
     """Only the set's files, each matching the hashes its provenance records."""
     names = sorted(p.name for p in folder.iterdir())
-    assert names == ["table3.csv", "table3.provenance.json", "table3_agreement.csv"], names
+    assert names == ["table3.csv", "table3.provenance.json", "table3_agreement.csv", "table3_limits.csv"], names
     check_provenance(folder, _tiny_table3())
 
 

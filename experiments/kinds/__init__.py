@@ -34,7 +34,7 @@ class Kind:
         return importlib.import_module(f"{self.package}.report")
 
 
-_PACKAGES = ("montecarlo", "timing", "noise", "degenerate", "mixed", "registration")
+_PACKAGES = ("montecarlo", "sensitivity", "aggregation", "historical", "timing", "noise", "degenerate", "mixed", "registration")
 
 
 def _load() -> dict[str, Kind]:

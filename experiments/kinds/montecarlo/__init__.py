@@ -6,6 +6,9 @@ from typing import Literal
 from ...sections import Protocol
 from .. import Kind
 
+PARAMETERS = ("x", "y", "z", "theta_deg")
+"""The four estimated parameters of Table 3, in the order of every array and column."""
+
 
 @dataclass(frozen=True)
 class Trials:
@@ -61,6 +64,8 @@ KIND = Kind(
             "pooled_sd_y",
             "pooled_sd_z",
             "pooled_sd_theta_deg",
+            *(f"sd_{p}_{end}" for p in PARAMETERS for end in ("low", "high")),
+            *(f"predicted_sd_{p}" for p in PARAMETERS),
         ),
         "agreement": (
             "estimator",
@@ -69,7 +74,16 @@ KIND = Kind(
             "max_translation_difference",
             "max_rotation_difference_deg",
         ),
+        "limits": (
+            "method",
+            "n_points",
+            "parameter",
+            "published",
+            "limit",
+            "expected_at_limit",
+            "probability_at_most",
+        ),
     },
-    draws_figure=False,
+    draws_figure=True,
     package=__name__,
 )

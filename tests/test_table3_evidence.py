@@ -1,0 +1,232 @@
+"""Table 3's evidence: the protocol's limits and the aggregate's distribution, and the report's verdicts, which must
+follow the data (flip the data, the sentence changes)."""
+
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+import estimators
+from estimators.geometry import homogeneous, rotation_about
+from experiments import runner
+from experiments.config import CONFIG_DIR, load
+from experiments.kinds.aggregation import report as aggregation_report
+from experiments.kinds.historical import report as historical_report
+from experiments.kinds.montecarlo import report as table3_report
+from experiments.kinds.montecarlo import statistics
+from experiments.kinds.sensitivity import report as sensitivity_report
+
+SIGMA, EXTENTS, AXIS = 0.5, (322.0, 84.0, 151.0), (3.0, 4.0, 6.0)
+T_TRUE = homogeneous(rotation_about(AXIS, np.radians(36.0)), np.array([7.0, 8.0, 13.0]))
+
+
+def _binomial_band(p: float, trials: int, alpha: float = 1e-6) -> float:
+    """Half-width of the acceptance band of a Monte Carlo frequency of probability p (normal approximation, with
+    a floor for p near 0 or 1): the frequency misses it with probability below alpha."""
+    return stats.norm.isf(alpha / 2) * np.sqrt(max(p * (1 - p), 1 / trials) / trials)
+
+
+@pytest.mark.parametrize("value", [0.90, 0.95, 0.9869, 1.02])
+def test_the_aggregate_distribution_matches_simulation(value):
+    rng = np.random.default_rng(7)
+    trials = 200_000
+    simulated = np.sqrt(rng.chisquare(19, (trials, 25)) / 19).mean(axis=1)
+    p = statistics.probability_mean_sd_at_most(value, 1.0, sets=25, draws=20)
+    assert abs((simulated <= value).mean() - p) <= _binomial_band(p, trials)
+
+
+def test_the_aggregate_distribution_scales_with_the_sd_and_reaches_the_tails():
+    p = statistics.probability_mean_sd_at_most(0.133, 0.158, sets=25, draws=20)
+    assert p == statistics.probability_mean_sd_at_most(0.133 / 0.158, 1.0, sets=25, draws=20)
+    assert 0 < p < 1e-4  # deep in the tail, where 200,000 simulations would see nothing
+    assert statistics.probability_mean_sd_at_most(0.0, 1.0, 25, 20) == 0.0
+    assert statistics.probability_mean_sd_at_most(3.0, 1.0, 25, 20) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_c4_is_the_mean_of_the_sample_sd():
+    rng = np.random.default_rng(3)
+    draws = rng.standard_normal((200_000, 20))
+    sd = draws.std(axis=1, ddof=1)
+    assert abs(sd.mean() - statistics.c4(20)) <= 6 * sd.std() / np.sqrt(len(sd))
+
+
+@pytest.mark.parametrize(
+    ("points", "radius"),
+    [
+        ([[0, 0], [2, 0], [1, 0.1]], 1.0),  # obtuse: the long side's circle
+        ([[1, 0], [-1, 0], [0, 1], [0, -1]], 1.0),
+        ([[0, 0], [1, 0], [0.5, np.sqrt(3) / 2]], 1 / np.sqrt(3)),  # equilateral: the circumcircle
+        ([[0, 0], [1, 0], [2, 0]], 1.0),  # collinear
+    ],
+)
+def test_smallest_enclosing_circle(points, radius):
+    assert statistics._enclosing_radius(np.array(points, dtype=float)) == pytest.approx(radius, rel=1e-12)
+
+
+def test_the_translation_limit_is_reached_at_the_centroid_and_only_there():
+    rng = np.random.default_rng(11)
+    for n in (5, 10, 30):
+        points = rng.uniform(0, EXTENTS, (n, 3))
+        centred = points - points.mean(axis=0)
+        at_centroid = estimators.pose_standard_deviations(
+            estimators.covariance(centred, T_TRUE, point_sigma=SIGMA), T_TRUE
+        )
+        elsewhere = estimators.pose_standard_deviations(
+            estimators.covariance(points, T_TRUE, point_sigma=SIGMA), T_TRUE
+        )
+        limit = statistics.translation_limit(SIGMA, n)
+        assert np.allclose(at_centroid[:3], limit, rtol=1e-12)
+        assert (elsewhere[:3] > limit).all()
+
+
+def test_no_point_set_in_the_box_beats_the_rotation_limit():
+    # Random sets, sets on the box's corners (where the inertia is largest) and every side order: the first-order
+    # theta sd never falls below the limit, and the corners come within a factor 2 of it (the bound is not loose).
+    rng = np.random.default_rng(5)
+    corners = np.array(list(itertools.product([0, 1], repeat=3)), dtype=float)
+    for n in (5, 10, 30):
+        limit = statistics.rotation_limit_deg(SIGMA, n, EXTENTS, AXIS)
+        closest = np.inf
+        for order in itertools.permutations(EXTENTS):
+            random_sets = rng.uniform(0, order, (500, n, 3))
+            picks = rng.integers(0, 8, (500, n))
+            picks[:, :3] = [0, 3, 5]  # three corners off one line: every set fixes the rotation
+            corner_sets = corners[picks] * order
+            corner_sets += rng.normal(0, 1e-3, corner_sets.shape)  # distinct points
+            sets = np.concatenate([random_sets, corner_sets])
+            sd = estimators.pose_standard_deviations(estimators.covariance(sets, T_TRUE, point_sigma=SIGMA), T_TRUE)
+            theta = np.degrees(sd[:, 3])
+            assert (theta >= limit * (1 - 1e-12)).all(), (n, order)
+            closest = min(closest, theta.min() / limit)
+        assert closest <= 2
+
+
+def test_the_bootstrap_interval_covers_the_expected_aggregate():
+    # Gaussian estimates with a known sd per set: the 95% interval of the mean-of-set-sd covers its expectation
+    # in about 95% of replications (at least 85% of 200, a binomial bound at 1e-6).
+    rng = np.random.default_rng(2)
+    sets, draws, replications = 10, 10, 200
+    set_sd = rng.uniform(0.5, 2.0, (sets, 1, 4))
+    expected = statistics.expected_mean_of_set_sd(set_sd[:, 0], draws, ddof=1)
+    covered = np.zeros(4, dtype=int)
+    for _ in range(replications):
+        parameters = set_sd * rng.standard_normal((sets, draws, 4))
+        low, high = statistics.percentile_interval(statistics.bootstrap_aggregates(parameters, 1, rng))
+        covered += (low <= expected) & (expected <= high)
+    assert covered.min() >= stats.binom.ppf(1e-6, replications, 0.95), covered
+
+
+# --- verdicts follow the data --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def table3_tables():
+    experiment = load(CONFIG_DIR / "table3.toml", overrides={"sizes": [5, 10, 20, 30],
+                                                                "estimators": ["dq", "arun-svd"]})  # fmt: skip
+    return experiment, runner.tables(experiment, ["dq", "arun-svd"])
+
+
+def _joined(lines: list[str]) -> str:
+    return "\n".join(lines)
+
+
+def test_table3_verdicts_follow_the_data(table3_tables):
+    experiment, tables = table3_tables
+    sd, agreement, limits = tables["sd"], tables["agreement"], tables["limits"]
+    before = _joined(table3_report.verdicts(sd, agreement, limits, experiment))
+    assert "give the same answer" in before and "does not reproduce" in before
+
+    apart = agreement.copy()
+    apart.loc[apart.estimator == "dq", "max_rotation_difference_deg"] = 1e-3
+    assert "give different answers" in _joined(table3_report.verdicts(sd, apart, limits, experiment))
+
+    advantage = sd.copy()
+    svd = advantage.estimator == "arun-svd"
+    for p in "xyz":
+        for column in (f"sd_{p}", f"sd_{p}_low", f"sd_{p}_high"):
+            advantage.loc[svd, column] *= 10
+    assert "translation advantage reproduces" in _joined(
+        table3_report.verdicts(advantage, agreement, limits, experiment)
+    )
+
+    wrong = sd.copy()
+    for p in ("x", "y", "z", "theta_deg"):
+        wrong[f"predicted_sd_{p}"] *= 1.5
+    assert "does not hold" in _joined(table3_report.verdicts(wrong, agreement, limits, experiment))
+
+    possible = limits.assign(probability_at_most=1.0)
+    text = _joined(table3_report.verdicts(sd, agreement, possible, experiment))
+    assert "Every published value is attainable" in text and "no geometry or origin" not in text
+    impossible = limits.assign(probability_at_most=1e-9)
+    assert f"**{len(limits)} published values no geometry or origin can produce**" in _joined(
+        table3_report.verdicts(sd, agreement, impossible, experiment)
+    )
+
+
+def test_table3_feasibility_is_the_probability_at_the_limit(table3_tables):
+    _, tables = table3_tables
+    limits = tables["limits"]
+    # The published DQ x at N = 10 (0.133) lies below sigma / sqrt(10) = 0.158: not attainable.
+    cell = limits[(limits.method == "DQ") & (limits.n_points == 10) & (limits.parameter == "x")].iloc[0]
+    assert cell.limit == pytest.approx(0.5 / np.sqrt(10), rel=1e-15) and cell.probability_at_most < 1e-3
+    assert "not attainable" in table3_report.feasibility(cell)
+    # Probabilities grow with the published value, at a fixed limit.
+    for _, group in limits.groupby(["n_points", "parameter"]):
+        ordered = group.sort_values("published")
+        assert ordered.probability_at_most.is_monotonic_increasing
+
+
+def test_aggregation_verdicts_follow_the_data():
+    experiment = load(CONFIG_DIR / "table3_aggregation.toml")
+    columns = pd.DataFrame({
+        "hypothesis": ["single-set", "pooled-sd"], "cells": [16, 16], "consistent_cells": [9, 2],
+        "smallest_p": [0.01, 0.01], "column_distance": [3.0, 9.0], "column_p": [0.004, 0.004],
+    })  # fmt: skip
+    cells = pd.DataFrame({"hypothesis": ["single-set"], "n_points": [10], "parameter": ["x"], "published": [0.133],
+                          "median": [0.25], "low": [0.16], "high": [0.36], "p_value": [0.01]})  # fmt: skip
+    assert "No reading of the aggregation" in _joined(aggregation_report.verdicts(cells, columns, experiment))
+    likely = columns.assign(column_p=[0.3, 0.004])
+    text = _joined(aggregation_report.verdicts(cells, likely, experiment))
+    assert "consistent with** `single-set`" in text and "No reading" not in text
+
+
+def test_sensitivity_verdicts_follow_the_data():
+    features = pd.DataFrame({
+        "group": ["stand-in", "origin"], "variant": ["the stand-in", "origin at the centroid"],
+        "levels_reproduced": [3, 5], "cells": [16, 16], "theta_ratio": [1.86, 1.85], "theta_ratio_low": [1.7, 1.7],
+        "theta_ratio_high": [2.0, 2.0], "published_theta_ratio": [1.24, 1.24], "scaling_reproduced": [False, False],
+        "orderings_reproduced": [2, 1], "sizes": [4, 4],
+    })  # fmt: skip
+    levels = pd.DataFrame({"group": ["stand-in", "origin"], "variant": ["the stand-in", "origin at the centroid"],
+                           "n_points": [10, 10], "parameter": ["x", "x"], "expected": [0.25, 0.16], "low": [0.2, 0.15],
+                           "high": [0.3, 0.17], "published": [0.133, 0.133], "consistent": [False, False]})  # fmt: skip
+    text = _joined(sensitivity_report.verdicts(features, levels))
+    assert "No geometry tried reproduces theta's fall" in text and "N = 10 x 0.133" in text
+    reproduced = features.assign(scaling_reproduced=[False, True], levels_reproduced=[3, 16])
+    text = _joined(sensitivity_report.verdicts(reproduced, levels.assign(consistent=[False, True])))
+    assert "No geometry tried reproduces theta's fall" not in text and "reproduced by 1 of 2 variants" in text
+    assert "outside every variant's range" not in text
+
+
+def test_historical_verdicts_follow_the_data():
+    sizes = [5, 10, 20, 30]
+    paper = pd.read_csv(CONFIG_DIR.parent / "published" / "table3.csv")
+    svd, dq = (paper[paper.method == m].set_index("n_points") for m in ("SVD", "DQ"))
+    rows = []
+    for n in sizes:
+        row = {"estimator": "historical-x", "n_points": n}
+        for p in ("x", "y", "z", "theta_deg"):
+            ratio = float(svd.loc[n, f"sd_{p}"] / dq.loc[n, f"sd_{p}"])
+            row |= {f"sd_{p}": float(svd.loc[n, f"sd_{p}"]), f"ratio_{p}": ratio, f"ratio_{p}_low": ratio * 0.9,
+                    f"ratio_{p}_high": ratio * 1.1}  # fmt: skip
+        rows.append(row)
+    matching = pd.DataFrame(rows)
+    found = historical_report.pattern(matching, "historical-x", sizes)
+    assert found["reproduces"]
+    assert "reproduce(s) the published SVD column" in _joined(historical_report.verdicts({"historical-x": found}))
+    off = matching.assign(ratio_x_low=matching.ratio_x * 2, ratio_x_high=matching.ratio_x * 3)
+    missed = historical_report.pattern(off, "historical-x", sizes)
+    assert not missed["reproduces"] and missed["ratios_inside"] == 8
+    assert "No candidate defect reproduces" in _joined(historical_report.verdicts({"historical-x": missed}))
