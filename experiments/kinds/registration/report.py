@@ -7,6 +7,7 @@ from ...config import Experiment
 from ...figures import plt
 from ...markdown import g
 from ...markdown import table as markdown_table
+from ...stats import SAME_TO_ROUNDING_DEG
 from . import OWN_KISS_ICP
 
 TITLES = {"synthetic": "synthetic partial views of the Feeder", "stanford-bunny": "Stanford bunny scan pairs",
@@ -51,17 +52,30 @@ def section(ctx, experiment: Experiment) -> str:
     return "\n".join(lines)
 
 
-def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
-    findings = []
+def _spreads(runs: pd.DataFrame) -> pd.Series:
+    """Per pair and front-end, the spread of the rotation errors of the estimators that minimise the joint cost."""
     joint = runs[(runs.status == "ok") & (runs.estimator != "faugeras-hebert") & (runs.ignored.fillna("") == "")
                  & (runs.estimator != OWN_KISS_ICP)]  # fmt: skip
-    spread = joint.groupby(["pair", "frontend"]).rotation_error_deg.agg(np.ptp)
+    return joint.groupby(["pair", "frontend"]).rotation_error_deg.agg(np.ptp)
+
+
+def _joint_spread(runs: pd.DataFrame) -> float:
+    spread = _spreads(runs)
+    return float(spread.max()) if len(spread) else float("nan")
+
+
+def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
+    findings = []
+    spread = _spreads(runs)
     if len(spread):
+        same = spread.max() <= SAME_TO_ROUNDING_DEG
         findings.append(
-            f"- Within a front-end, the estimators that minimise the same cost end at the same pose: the largest "
-            f"spread of their rotation errors on one pair is {spread.max():.2g} degrees. The choice of estimator "
-            "does not change ICP's result; the front-end does."
-        )
+            "- Within a front-end, the estimators that minimise the same cost "
+            + ("end at the same pose" if same else "end at different poses")
+            + f": the largest spread of their rotation errors on one pair is {spread.max():.2g} degrees"
+            + (f", within rounding ({SAME_TO_ROUNDING_DEG:g}). The choice of estimator does not change ICP's "
+               "result; the front-end does." if same else f", beyond rounding ({SAME_TO_ROUNDING_DEG:g}).")
+        )  # fmt: skip
     separate = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "faugeras-hebert")]
     joint_normals = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "dq")]
     if len(separate) and len(joint_normals):
@@ -146,6 +160,8 @@ def summary(ctx, experiment: Experiment) -> list[list[str]]:
         return []
     solved = runs[runs.estimator == "dq"].groupby("frontend").success.sum()
     evidence = ", ".join(f"{f} {int(n)}/{runs.pair.nunique()}" for f, n in solved.items())
+    same = not _joint_spread(runs) > SAME_TO_ROUNDING_DEG  # no joint runs to compare: nothing says otherwise
+    poses = "such estimators end at the same pose" if same else "such estimators end at different poses"
     return [[f"ICP on {TITLES[experiment.settings.registration.dataset]}",
-             "any estimator that minimises the joint cost; choose the front-end",
-             f"pairs solved with `dq`: {evidence}; such estimators end at the same pose"]]  # fmt: skip
+             "any estimator that minimises the joint cost; choose the front-end" if same else "see the section",
+             f"pairs solved with `dq`: {evidence}; {poses}"]]  # fmt: skip
