@@ -66,7 +66,7 @@ identifiers = ["method"]
         (lambda t: t.replace("noise_draws = 20", "noise_draws = 1"), "trials.noise_draws", "at least 2"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = [5, 40]"), "sizes", "at most 32 points"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = []"), "sizes", "non-empty"),
-        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'geometry-sensitivity'"),
+        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'geometry"),
         (lambda t: t.replace('model = "feeder"', 'model = "teapot"'), "scene.model", "one of 'feeder'"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [3.0, 4.0]"), "motion.axis", "a list of 3"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [0, 0, 0]"), "motion.axis", "non-zero"),

@@ -34,7 +34,9 @@ class Kind:
         return importlib.import_module(f"{self.package}.report")
 
 
-_PACKAGES = ("montecarlo", "sensitivity", "aggregation", "historical", "timing", "noise", "degenerate", "mixed", "registration")
+_PACKAGES = (
+    "montecarlo", "sensitivity", "aggregation", "historical", "timing", "noise", "degenerate", "mixed", "registration",
+)  # fmt: skip
 
 
 def _load() -> dict[str, Kind]:
