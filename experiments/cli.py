@@ -1,11 +1,12 @@
 """The `rigidbench` command line: each subcommand calls one library function and prints its outcome."""
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
 import traceback
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import estimators
@@ -58,19 +59,43 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _executor(args: argparse.Namespace) -> Iterator:
+    """In-process unless --workers or --scheduler asks for Dask (imported only then)."""
+    if args.workers is None and args.scheduler is None:
+        from .executors import InProcess
+
+        yield InProcess()
+        return
+    from .executors import dask_executor
+
+    with dask_executor(args.workers, args.scheduler) as executor:
+        yield executor
+
+
+def _print_counts(counts) -> None:
+    print(f"cells: {counts.computed} computed, {counts.resumed} resumed")
+
+
 def _run(args: argparse.Namespace) -> int:
     from . import config, runner
     from .datasets import MissingDataError
 
     overrides = {"estimators": args.estimators} if args.estimators else None
     experiment = config.load(args.config, overrides=overrides)
+    counts = runner.CellCounts()
     try:
-        written = runner.run(experiment, args.out, args.data_dir)
+        with _executor(args) as executor:
+            written = runner.run(experiment, args.out, args.data_dir, executor, args.resume, counts)
     except MissingDataError as error:
         print(f"rigidbench: skipped {experiment.name}: {error}", file=sys.stderr)
         return 1
+    except runner.CellsFailedError as error:
+        print(f"rigidbench: {error}", file=sys.stderr)
+        return 1
     for path in written:
         print(f"wrote {path}")
+    _print_counts(counts)
     return 0
 
 
@@ -85,9 +110,17 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.estimators:
         overrides = {"estimators": args.estimators}
         experiments = [config.load(path, overrides=overrides) for path in config.config_paths(config.CONFIG_DIR)]
-    written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir, experiments=experiments)
+    counts = runner.CellCounts()
+    try:
+        with _executor(args) as executor:
+            written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir, experiments=experiments,
+                                                executor=executor, resume=args.resume, counts=counts)  # fmt: skip
+    except runner.CellsFailedError as error:
+        print(f"rigidbench: {error}", file=sys.stderr)
+        return 1
     for path in written:
         print(f"wrote {path}")
+    _print_counts(counts)
     for message in skipped:
         print(f"rigidbench: skipped {message}", file=sys.stderr)
     return 0
@@ -165,6 +198,25 @@ DEFAULT_OUT = Path("rigidbench-results")
 DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shared/data beside the project)"
 
 
+def _cell_options(command: argparse.ArgumentParser) -> None:
+    where = command.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the cells on a local Dask cluster of N worker processes (the distributed extra)",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the cells on the Dask cluster at ADDRESS (tcp://host:port)",
+    )
+    command.add_argument("--resume", action="store_true",
+                         help="reuse the cells an interrupted run of this config and code finished")  # fmt: skip
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
     commands = top.add_subparsers(dest="command", required=True)
@@ -188,12 +240,14 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
     run.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     run.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
+    _cell_options(run)
     run.set_defaults(run=_run)
     reproduce = commands.add_parser("reproduce", help="run every config, then write the report and its figures")
     reproduce.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
     reproduce.add_argument("--paper", type=Path, default=None, help="report folder (default: OUT/paper)")
     reproduce.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     reproduce.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
+    _cell_options(reproduce)
     reproduce.set_defaults(run=_reproduce)
     diff = commands.add_parser("diff", help="compare two results folders within the configs' tolerances")
     diff.add_argument("expected", type=Path, metavar="EXPECTED_DIR")
@@ -239,7 +293,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experiments", "open3d": "open3d",
-          "kiss_icp": "kiss-icp", "evo": "peers"}  # fmt: skip
+          "kiss_icp": "kiss-icp", "evo": "peers", "dask": "distributed", "distributed": "distributed"}  # fmt: skip
 """The optional dependency (extra) that provides each library a command may import."""
 
 

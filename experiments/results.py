@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .cellstore import code_sha256
 from .config import Experiment, Output, build_experiment
 from .paths import PAPER_DIR, RESULTS_DIR
 
@@ -194,6 +195,7 @@ def provenance(experiment: Experiment, files: Mapping[str, str], out_dir: Path |
     return {
         "experiment": experiment.name,
         "config_sha256": experiment.digest,
+        "code_sha256": code_sha256(),
         "files": {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())},
         **git_state(out_dir),
         "packages": {package: _installed(package) for package in PACKAGES},
@@ -269,6 +271,16 @@ def _read_csv(path: Path) -> pd.DataFrame:
         return pd.read_csv(path)
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
         raise UncomparableError(f"{path} cannot be read as a result table: {error}") from None
+
+
+def published_by_this_code(folder: Path, experiment: Experiment) -> bool:
+    """Whether `folder` holds a whole result set of this config made by this code (what `--resume` skips)."""
+    try:
+        check_provenance(folder, experiment)
+        record = json.loads((folder / provenance_name(experiment)).read_text())
+    except (MissingResultError, UncomparableError):
+        return False
+    return record.get("code_sha256") == code_sha256()
 
 
 def check_provenance(folder: Path, experiment: Experiment) -> None:

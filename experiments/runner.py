@@ -1,6 +1,8 @@
 """Run experiments from their configs, cell by cell, and publish each as one result set; `reproduce` runs them all,
 then writes the report from the result files."""
 
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -9,10 +11,12 @@ from tqdm import tqdm
 import estimators
 from estimators.registry import historical_names
 
+from .cellstore import CellStore
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
+from .executors import InProcess, OnDask
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
-from .results import csv_text, result_set
+from .results import csv_text, published_by_this_code, result_set
 from .resultset import check_writable_folder, publish
 
 
@@ -28,34 +32,104 @@ def estimator_names(experiment: Experiment) -> list[str]:
     return list(experiment.estimators)
 
 
-def tables(experiment: Experiment, names: list[str], data_dir: Path | None = None) -> dict[str, pd.DataFrame]:
-    """Every cell of the experiment, combined into its tables in the cells' own order (never the order they
-    finish in), each with exactly the columns its kind declares."""
+class CellsFailedError(RuntimeError):
+    """Some cells raised; the others are stored, so a rerun with `--resume` computes only these."""
+
+    def __init__(self, experiment: str, failures: dict[tuple, str]) -> None:
+        self.failures = failures
+        listing = "; ".join(f"cell {key}: {error}" for key, error in failures.items())
+        super().__init__(f"{experiment}: {len(failures)} cell(s) failed ({listing}); the other cells are kept, and "
+                         "`--resume` reruns only the failed ones")  # fmt: skip
+
+
+@dataclass
+class CellCounts:
+    """How a run came by its cells: computed now, or resumed from the store."""
+
+    computed: int = 0
+    resumed: int = 0
+
+
+def tables(
+    experiment: Experiment,
+    names: list[str],
+    data_dir: Path | None = None,
+    executor: InProcess | OnDask | None = None,
+    store: CellStore | None = None,
+    resume: bool = False,
+    counts: CellCounts | None = None,
+) -> dict[str, pd.DataFrame]:
+    """Every cell of the experiment, combined into its tables in the cells' own key order (never the order they
+    finish in), each with exactly the columns its kind declares. Each finished cell goes into `store` at once;
+    with `resume`, the cells the store holds are not run again."""
     kind = experiment.kind_spec
-    module = kind.run_module()
-    keys = module.cells(experiment, names)
+    keys = kind.run_module().cells(experiment, names)
+    executor = executor or InProcess()
+    counts = counts if counts is not None else CellCounts()
+    done = {key: found for key in keys if resume and store and (found := store.load(key)) is not None}
+    counts.resumed += len(done)
+    todo = [key for key in keys if key not in done]
+    failures: dict[tuple, str] = {}
+    bar = tqdm(total=len(keys), initial=len(done), desc=experiment.name, unit="cell", leave=False,
+               dynamic_ncols=True, disable=None)  # fmt: skip
+    with bar:
+        for outcome in executor.run(experiment, names, todo, data_dir):
+            if outcome.tables is None:
+                failures[outcome.key] = outcome.error
+                print(f"{experiment.name}: cell {outcome.key} failed: {outcome.error}", file=sys.stderr)
+            else:
+                _check_columns(kind, outcome.key, outcome.tables)
+                done[outcome.key] = outcome.tables
+                counts.computed += 1
+                if store is not None:
+                    store.save(outcome.key, outcome.tables)
+            bar.update(1)
+            pending = len(keys) - len(done) - len(failures)
+            bar.set_postfix(running=min(pending, executor.parallelism), failed=len(failures), refresh=False)
+    if failures:
+        raise CellsFailedError(experiment.name, failures)
     rows: dict[str, list[dict]] = {role: [] for role in kind.tables}
-    bar = tqdm(keys, desc=experiment.name, unit="cell", leave=False, dynamic_ncols=True, disable=None)
-    for key in bar:
-        for role, part in module.run_cell(experiment, names, key, data_dir).items():
-            for row in part:
-                if set(row) != set(kind.tables[role]):
-                    raise RuntimeError(f"a {kind.name} cell {key} wrote {role} columns {sorted(row)}; the kind "
-                                       f"declares {sorted(kind.tables[role])}")  # fmt: skip
+    for key in keys:
+        for role, part in done[key].items():
             rows[role] += part
     return {role: pd.DataFrame(rows[role], columns=list(columns)) for role, columns in kind.tables.items()}
 
 
-def run(experiment: Experiment, out_dir: Path, data_dir: Path | None = None) -> list[Path]:
+def _check_columns(kind, key: tuple, cell_tables: dict[str, list[dict]]) -> None:
+    for role, part in cell_tables.items():
+        for row in part:
+            if set(row) != set(kind.tables[role]):
+                raise RuntimeError(f"a {kind.name} cell {key} wrote {role} columns {sorted(row)}; the kind "
+                                   f"declares {sorted(kind.tables[role])}")  # fmt: skip
+
+
+def run(
+    experiment: Experiment,
+    out_dir: Path,
+    data_dir: Path | None = None,
+    executor: InProcess | OnDask | None = None,
+    resume: bool = False,
+    counts: CellCounts | None = None,
+) -> list[Path]:
     """Run one experiment; publish its tables and provenance into `out_dir` as one set.
 
-    Registration experiments read scans from `data_dir` (see `datasets.data_dir`) and raise MissingDataError,
-    naming what is missing and where to get it, when they are not there.
+    Every finished cell is kept under `out_dir` until the set is published, so an interrupted run loses no
+    finished cell and `resume=True` picks up where it stopped. Registration experiments read scans from
+    `data_dir` (see `datasets.data_dir`) and raise MissingDataError, naming what is missing and where to get it,
+    when they are not there.
     """
     check_writable_folder(out_dir)
-    results = tables(experiment, estimator_names(experiment), data_dir)
+    names = estimator_names(experiment)
+    if resume and published_by_this_code(out_dir, experiment):
+        if counts is not None:
+            counts.resumed += len(experiment.kind_spec.run_module().cells(experiment, names))
+        return []  # the whole set is there already
+    store = CellStore(out_dir, experiment, names)
+    results = tables(experiment, names, data_dir, executor, store, resume, counts)
     files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
-    return publish(out_dir, result_set(experiment, files, out_dir))
+    written = publish(out_dir, result_set(experiment, files, out_dir))
+    store.clear()
+    return written
 
 
 def reproduce(
@@ -64,6 +138,9 @@ def reproduce(
     config_dir: Path = CONFIG_DIR,
     data_dir: Path | None = None,
     experiments: list[Experiment] | None = None,
+    executor: InProcess | OnDask | None = None,
+    resume: bool = False,
+    counts: CellCounts | None = None,
 ) -> tuple[list[Path], list[str]]:
     """Run every config of `config_dir` (or the `experiments` given), then write the report and its figures from
     the result files (into `paper/`, or `<out_dir>/paper` for another out_dir). Returns (the files written, a
@@ -78,7 +155,7 @@ def reproduce(
     written, skipped = [], []
     for experiment in tqdm(experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=None):
         try:
-            written += run(experiment, out_dir, data_dir)
+            written += run(experiment, out_dir, data_dir, executor, resume, counts)
         except MissingDataError as error:
             skipped.append(f"{experiment.name}: {error}")
     written += write_report(out_dir, paper_dir, config_dir)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments import resultset, runner
+from experiments import cellstore, resultset, runner
 from experiments.cli import main
 from experiments.config import CONFIG_DIR, load
 from experiments.results import check_provenance
@@ -26,12 +26,13 @@ def _tiny_table3(**overrides):
 
 
 def _files(folder: Path) -> dict[str, str]:
-    return {p.name: p.read_text() for p in sorted(folder.iterdir())}
+    return {p.name: p.read_text() for p in sorted(folder.iterdir()) if p.is_file()}
 
 
 def _assert_whole(folder: Path) -> None:
-    """Only the set's files, each matching the hashes its provenance records."""
-    names = sorted(p.name for p in folder.iterdir())
+    """Only the set's files, each matching the hashes its provenance records (beside them, at most the stored
+    cells of a run killed before it could remove them: whole cells, which `--resume` reuses)."""
+    names = sorted(p.name for p in folder.iterdir() if p.name != cellstore.STORE)
     assert names == ["table3.csv", "table3.provenance.json", "table3_agreement.csv", "table3_limits.csv"], names
     check_provenance(folder, _tiny_table3())
 

@@ -1,0 +1,94 @@
+"""Where an experiment's cells run: in this process (the default, no Dask needed), on a local Dask cluster of worker
+processes (`--workers N`) or on an existing cluster (`--scheduler ADDRESS`); docs/design.md, Sec. 16.
+
+An executor takes the cells still to run and yields each one's outcome as it finishes, in any order; the runner
+persists every outcome and combines the cells in their key order, so the tables do not depend on which executor
+ran them or in what order the cells finished. Dask is imported only by `dask_executor`.
+"""
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .config import Experiment
+
+RETRIES = 2
+"""A cell whose worker dies is rerun by the scheduler; a cell that raises is retried this many times too (an
+estimator's error raises again and is then reported)."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    key: tuple
+    tables: dict[str, list[dict]] | None  # role -> rows, None when the cell raised
+    error: str = ""  # "ExceptionType: message" of a cell that raised
+
+
+def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> dict[str, list[dict]]:
+    """One cell, as any executor runs it (a plain top-level function, so that Dask can send it to a worker)."""
+    return experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)
+
+
+def _described(error: BaseException) -> str:
+    return f"{type(error).__name__}: {error}"
+
+
+class InProcess:
+    """Each cell in turn, in this process."""
+
+    parallelism = 1
+
+    def run(self, experiment: Experiment, names: list[str], keys: list[tuple], data_dir: Path | None):
+        for key in keys:
+            try:
+                yield Outcome(key, run_cell(experiment, names, key, data_dir))
+            except Exception as error:  # an estimator's or a cell's failure: reported with its key, the rest run
+                yield Outcome(key, None, _described(error))
+
+
+class OnDask:
+    """The cells as tasks of a Dask client, each retried when its worker dies."""
+
+    def __init__(self, client: Any, distributed: Any) -> None:
+        self.client, self._distributed = client, distributed
+
+    @property
+    def parallelism(self) -> int:
+        return max(1, sum(self.client.nthreads().values()))
+
+    def run(self, experiment: Experiment, names: list[str], keys: list[tuple], data_dir: Path | None):
+        futures = {
+            self.client.submit(run_cell, experiment, names, key, data_dir, pure=False, retries=RETRIES): key
+            for key in keys
+        }
+        for future in self._distributed.as_completed(futures):
+            key = futures[future]
+            if future.status == "finished":
+                yield Outcome(key, future.result())
+            else:
+                yield Outcome(key, None, _described(future.exception()))
+            future.release()
+
+
+@contextlib.contextmanager
+def dask_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[OnDask]:
+    """An executor on Dask: a local cluster of `workers` single-threaded processes, or the scheduler at
+    `scheduler` (started with `dask scheduler`, its workers with `dask worker ADDRESS`). Closed on exit."""
+    if (workers is None) == (scheduler is None):
+        raise ValueError("give the number of local workers or a scheduler address, not both or neither")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1; got {workers}")
+    from dask import distributed  # the `distributed` extra; experiments.cli names it when it is missing
+
+    with contextlib.ExitStack() as stack:
+        if scheduler is None:
+            cluster = stack.enter_context(distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            ))  # fmt: skip
+            client = stack.enter_context(distributed.Client(cluster))
+        else:
+            client = stack.enter_context(distributed.Client(scheduler, timeout="30s"))
+
+        yield OnDask(client, distributed)
