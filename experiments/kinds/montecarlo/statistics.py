@@ -20,6 +20,8 @@ from estimators import dualquat
 RESAMPLES = 1000
 """Bootstrap resamplings for the 95% intervals: the percentile interval's ends move by about 1% of its width."""
 CONFIDENCE = 0.95
+CHUNK_ELEMENTS = 4_000_000
+"""Resampled estimates held at once (32 MB): protocols of any number of point sets bootstrap in bounded memory."""
 
 
 def estimated_parameters(T: np.ndarray) -> np.ndarray:
@@ -66,7 +68,18 @@ def bootstrap_aggregates(
     resamplings, so estimators on the same draws get paired aggregates."""
     sets, draws = parameters.shape[:2]
     chosen_sets = rng.integers(0, sets, (RESAMPLES, sets))
-    chosen_draws = rng.integers(0, draws, (RESAMPLES, sets, draws))
+    chunk = max(1, CHUNK_ELEMENTS // (sets * draws * parameters.shape[-1]))
+    # The draws' indices come in chunks of resamplings; the generator yields the same values as in one call.
+    return np.concatenate([
+        _resampled_aggregate(parameters, chosen_sets[start:start + chunk],
+                             rng.integers(0, draws, (len(chosen_sets[start:start + chunk]), sets, draws)), ddof,
+                             aggregate)
+        for start in range(0, RESAMPLES, chunk)
+    ])  # fmt: skip
+
+
+def _resampled_aggregate(parameters, chosen_sets, chosen_draws, ddof: int, aggregate) -> np.ndarray:
+    draws = parameters.shape[1]
     resampled = parameters[chosen_sets[..., None], chosen_draws]  # (resamples, sets, draws, 4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # refused trials (NaN) reach only a NaN-aware aggregate
