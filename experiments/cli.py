@@ -73,6 +73,15 @@ def _executor(args: argparse.Namespace) -> Iterator:
         yield executor
 
 
+def _cells_failed(error) -> int:
+    """Exit 1 for failed cells; an estimator's own failure (its bug) is re-raised for main's traceback and exit 3."""
+    print(f"rigidbench: {error}", file=sys.stderr)
+    own = [e for e in error.failures.values() if isinstance(e, estimators.EstimatorError)]
+    if own:
+        raise own[0]
+    return 1
+
+
 def _print_counts(counts) -> None:
     print(f"cells: {counts.computed} computed, {counts.resumed} resumed")
 
@@ -91,8 +100,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"rigidbench: skipped {experiment.name}: {error}", file=sys.stderr)
         return 1
     except runner.CellsFailedError as error:
-        print(f"rigidbench: {error}", file=sys.stderr)
-        return 1
+        return _cells_failed(error)
     for path in written:
         print(f"wrote {path}")
     _print_counts(counts)
@@ -116,8 +124,7 @@ def _reproduce(args: argparse.Namespace) -> int:
             written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir, experiments=experiments,
                                                 executor=executor, resume=args.resume, counts=counts)  # fmt: skip
     except runner.CellsFailedError as error:
-        print(f"rigidbench: {error}", file=sys.stderr)
-        return 1
+        return _cells_failed(error)
     for path in written:
         print(f"wrote {path}")
     _print_counts(counts)

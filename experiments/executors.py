@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import Experiment
+from .datasets import MissingDataError
 
 RETRIES = 2
 """A cell whose worker dies is rerun by the scheduler; a cell that raises is retried this many times too (an
@@ -23,16 +24,16 @@ estimator's error raises again and is then reported)."""
 class Outcome:
     key: tuple
     tables: dict[str, list[dict]] | None  # role -> rows, None when the cell raised
-    error: str = ""  # "ExceptionType: message" of a cell that raised
+    error: BaseException | None = None  # what a cell raised, with its traceback (from the worker on Dask)
+
+    @property
+    def described(self) -> str:
+        return f"{type(self.error).__name__}: {self.error}"
 
 
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> dict[str, list[dict]]:
     """One cell, as any executor runs it (a plain top-level function, so that Dask can send it to a worker)."""
     return experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)
-
-
-def _described(error: BaseException) -> str:
-    return f"{type(error).__name__}: {error}"
 
 
 class InProcess:
@@ -44,8 +45,10 @@ class InProcess:
         for key in keys:
             try:
                 yield Outcome(key, run_cell(experiment, names, key, data_dir))
+            except MissingDataError:  # the experiment's data, not this cell: `run` and `reproduce` skip it
+                raise
             except Exception as error:  # an estimator's or a cell's failure: reported with its key, the rest run
-                yield Outcome(key, None, _described(error))
+                yield Outcome(key, None, error)
 
 
 class OnDask:
@@ -67,8 +70,10 @@ class OnDask:
             key = futures[future]
             if future.status == "finished":
                 yield Outcome(key, future.result())
+            elif isinstance(error := future.exception(), MissingDataError):
+                raise error
             else:
-                yield Outcome(key, None, _described(future.exception()))
+                yield Outcome(key, None, error)
             future.release()
 
 

@@ -35,9 +35,9 @@ def estimator_names(experiment: Experiment) -> list[str]:
 class CellsFailedError(RuntimeError):
     """Some cells raised; the others are stored, so a rerun with `--resume` computes only these."""
 
-    def __init__(self, experiment: str, failures: dict[tuple, str]) -> None:
+    def __init__(self, experiment: str, failures: dict[tuple, BaseException]) -> None:
         self.failures = failures
-        listing = "; ".join(f"cell {key}: {error}" for key, error in failures.items())
+        listing = "; ".join(f"cell {key}: {type(error).__name__}: {error}" for key, error in failures.items())
         super().__init__(f"{experiment}: {len(failures)} cell(s) failed ({listing}); the other cells are kept, and "
                          "`--resume` reruns only the failed ones")  # fmt: skip
 
@@ -69,14 +69,14 @@ def tables(
     done = {key: found for key in keys if resume and store and (found := store.load(key)) is not None}
     counts.resumed += len(done)
     todo = [key for key in keys if key not in done]
-    failures: dict[tuple, str] = {}
+    failures: dict[tuple, BaseException] = {}
     bar = tqdm(total=len(keys), initial=len(done), desc=experiment.name, unit="cell", leave=False,
                dynamic_ncols=True, disable=None)  # fmt: skip
     with bar:
         for outcome in executor.run(experiment, names, todo, data_dir):
             if outcome.tables is None:
                 failures[outcome.key] = outcome.error
-                print(f"{experiment.name}: cell {outcome.key} failed: {outcome.error}", file=sys.stderr)
+                print(f"{experiment.name}: cell {outcome.key} failed: {outcome.described}", file=sys.stderr)
             else:
                 _check_columns(kind, outcome.key, outcome.tables)
                 done[outcome.key] = outcome.tables
