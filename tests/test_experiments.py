@@ -497,7 +497,11 @@ def test_mixed_features_rows_and_comparisons(reproduced):
     assert set(both.estimator) == with_directions and set(both.direction_weight) == {1.0, 10000.0}
     assert set(errors[errors.features == "points"].estimator) == set(bundled_names())
     paired = pd.read_csv(reproduced / "mixed_paired.csv")
-    assert set(paired.comparison) == {"directions against points only", "joint against separate"}
+    assert set(paired.comparison) == {
+        "directions against points only",
+        "joint against separate",
+        "same cost, another solver",
+    }
     at_likelihood = paired[(paired.direction_weight == 10000.0) & (paired.metric == "rotation_deg")]
     gain = at_likelihood[at_likelihood.comparison == "directions against points only"].iloc[0]
     assert gain.ci_high < 0  # directions help at the likelihood weight on these draws

@@ -4,6 +4,7 @@ from dataclasses import dataclass, field
 
 from ...sections import ERROR_STATISTICS, Protocol
 from .. import Kind
+from ..noise import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 
 
 @dataclass(frozen=True)
@@ -15,6 +16,7 @@ class MixedStudy:
     direction_weights: list[float] = field(default_factory=lambda: [0.01, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5])
     trials: int = 200
     confidence: float = 0.95
+    prediction_draws: int = 40_000  # Gaussian draws of the first-order prediction per cell (see noise_study)
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
@@ -26,6 +28,8 @@ class MixedStudy:
             out.append(("direction_weights", "positive weights"))
         if self.trials < 2:
             out.append(("trials", "at least 2 trials"))
+        if self.prediction_draws < 1:
+            out.append(("prediction_draws", "at least one draw"))
         return out
 
     @staticmethod
@@ -45,7 +49,16 @@ KIND = Kind(
     name="mixed",
     settings=Settings,
     tables={
-        "errors": ("n_points", "n_directions", "direction_weight", "estimator", "features", *ERROR_STATISTICS),
+        "errors": (
+            "n_points",
+            "n_directions",
+            "direction_weight",
+            "estimator",
+            "features",
+            *ERROR_STATISTICS,
+            *MEDIAN_INTERVALS,
+            *PREDICTED_STATISTICS,
+        ),
         "paired": (
             "n_points",
             "n_directions",
@@ -55,10 +68,13 @@ KIND = Kind(
             "estimator",
             "other",
             "trials",
+            "excluded",
+            "same_to_rounding",
             "median_difference",
             "ci_low",
             "ci_high",
             "differs",
+            "wilcoxon_p",
             "median",
             "other_median",
         ),

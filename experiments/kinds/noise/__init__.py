@@ -6,6 +6,15 @@ from typing import Literal
 from ...sections import ERROR_STATISTICS, sizes_problems
 from .. import Kind
 
+PREDICTED_STATISTICS = ("predicted_median_rotation_deg", "predicted_p95_rotation_deg", "predicted_median_translation",
+                        "predicted_p95_translation")  # fmt: skip
+"""The first-order prediction of ERROR_STATISTICS' medians and 95th percentiles (`prediction.prediction_statistics`),
+for the same trials; the mixed kind writes them too."""
+
+MEDIAN_INTERVALS = ("median_rotation_low_deg", "median_rotation_high_deg", "median_translation_low",
+                    "median_translation_high")  # fmt: skip
+"""The distribution-free interval of each measured median (`prediction.median_intervals`)."""
+
 
 @dataclass(frozen=True)
 class NoiseStudy:
@@ -22,6 +31,9 @@ class NoiseStudy:
     # Two estimators are equivalent in a cell when the whole confidence interval of their paired difference
     # lies within this fraction of the reference's median error.
     equivalence_margin: float = 1e-3
+    # Gaussian draws of the first-order prediction per cell, pooled over its trials: the predicted median's Monte
+    # Carlo error is under 1% at 40,000, against a measured median's interval of about +-8% at 200 trials.
+    prediction_draws: int = 40_000
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
@@ -33,6 +45,8 @@ class NoiseStudy:
             out.append(("trials", "at least 2 trials (paired statistics need two)"))
         if not 0 < self.confidence < 1:
             out.append(("confidence", "a confidence level between 0 and 1"))
+        if self.prediction_draws < 1:
+            out.append(("prediction_draws", "at least one draw"))
         return out
 
 
@@ -51,7 +65,16 @@ KIND = Kind(
     name="noise-sweep",
     settings=Settings,
     tables={
-        "errors": ("scene", "noise_kind", "n_points", "noise", "estimator", *ERROR_STATISTICS),
+        "errors": (
+            "scene",
+            "noise_kind",
+            "n_points",
+            "noise",
+            "estimator",
+            *ERROR_STATISTICS,
+            *MEDIAN_INTERVALS,
+            *PREDICTED_STATISTICS,
+        ),
         "paired": (
             "scene",
             "noise_kind",

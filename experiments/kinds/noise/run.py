@@ -12,6 +12,10 @@ from estimators.geometry import apply, rotation_error_deg
 from ... import scenes, trials
 from ...config import Experiment
 from ...stats import SAME_TO_ROUNDING_DEG, paired_difference
+from . import prediction
+
+PREDICTION_STREAM = 1
+"""Appended to a cell's stream for the prediction's draws, so that they leave the measurement's draws as they were."""
 
 
 def noise_multipliers(kind: str, anisotropy: tuple[float, float, float]) -> np.ndarray:
@@ -29,6 +33,19 @@ def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
             for n in experiment.settings.sizes for level in study.levels]  # fmt: skip
 
 
+def _predicted_errors(
+    experiment: Experiment, stream: tuple, model: np.ndarray, T_true: np.ndarray, sigma: np.ndarray, size: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """First-order (rotation, translation / size) errors of each trial's own problem, for every estimator that
+    minimises the cost of points; noise 0 has a zero covariance and predicts errors of exactly 0."""
+    covariances = prediction.trial_covariances(model, T_true, point_sigma=sigma)
+    rng = scenes.rng_for(experiment, *stream, PREDICTION_STREAM)
+    rotation, translation = prediction.predicted_errors(
+        covariances, prediction.normals(rng, len(model), experiment.settings.noise_study.prediction_draws)
+    )
+    return rotation, translation / size
+
+
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
     scene, kind, n, level = key
     study = experiment.settings.noise_study
@@ -41,13 +58,19 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     T_true = scenes.random_motions(rng, count, size)
     sigma = level * size * noise_multipliers(kind, study.anisotropy)
     measured = apply(T_true, model) + sigma * rng.standard_normal(model.shape)
+    predicted = _predicted_errors(experiment, stream, model, T_true, sigma, size)
     results = {name: trials.estimate_each(name, model_points=model, measured_points=measured) for name in names}
     estimates = {name: T for name, (T, _) in results.items()}
     cell = {"scene": scene, "noise_kind": kind, "n_points": n, "noise": level}
-    rotation = {}
+    rotation, translation = {}, {}
     for name, T in estimates.items():
-        rotation[name], translation = trials.errors(T, T_true, size)
-        rows.append(cell | {"estimator": name} | trials.error_statistics(rotation[name], translation, results[name][1]))
+        rotation[name], translation[name] = trials.errors(T, T_true, size)
+    first_order = prediction.prediction_statistics(False, predicted, rotation)
+    for name in estimates:
+        rows.append(cell | {"estimator": name}
+                    | trials.error_statistics(rotation[name], translation[name], results[name][1])
+                    | prediction.median_intervals(rotation[name], translation[name], study.confidence)
+                    | first_order[name])  # fmt: skip
     for name, T in estimates.items():
         if name == reference:
             continue
