@@ -11,6 +11,7 @@ import warnings
 from collections.abc import Callable
 from itertools import combinations, permutations
 
+import numba
 import numpy as np
 from scipy import special, stats
 
@@ -164,18 +165,41 @@ def probability_mean_sd_at_most(value: float, sd: float, sets: int, draws: int, 
 GRID_STEP = 5e-3
 """In units of sd. Each set's sd is placed at the midpoint of its grid cell, so the sum of `sets` roundings has a
 standard deviation of GRID_STEP sqrt(sets / 12): under 1% of the spread of the sum."""
+NEGLIGIBLE = 1e-40
+"""Bins of a distribution below this fraction of its largest are dropped after each convolution (probabilities
+below about 1e-42 read as 0): the support then grows like sqrt(sets), not like sets."""
 
 
 @functools.cache
 def _mean_sd_distribution(sets: int, draws: int, ddof: int) -> tuple[np.ndarray, np.ndarray]:
     """The support and CDF of the sum of `sets` independent sample sds (unit sd): each is sqrt(chi2(draws - 1) /
-    (draws - ddof)), discretised and convolved (by squaring, so 25 sets cost five convolutions)."""
+    (draws - ddof)), discretised and convolved (by squaring, so 25 sets cost five convolutions). A distribution
+    is (offset, masses): bin k holds the sums whose grid indices add up to offset + k."""
     edges = np.arange(0.0, 4.0 + GRID_STEP, GRID_STEP)  # P(s > 4) < 1e-30 for draws >= 5
-    mass = np.diff(stats.chi2.cdf((draws - ddof) * edges**2, draws - 1))
-    total, power, remaining = np.array([1.0]), mass, sets
+    single = _trimmed(0, np.diff(stats.chi2.cdf((draws - ddof) * edges**2, draws - 1)))
+    total, power, remaining = (0, np.array([1.0])), single, sets
     while remaining:
         if remaining & 1:
-            total = np.convolve(total, power)
-        power, remaining = np.convolve(power, power), remaining >> 1
-    sums = GRID_STEP * (np.arange(len(total)) + sets / 2)
-    return sums, np.minimum(np.cumsum(total), 1.0)
+            total = _trimmed(total[0] + power[0], _convolve(total[1], power[1]))
+        power, remaining = _trimmed(2 * power[0], _convolve(power[1], power[1])), remaining >> 1
+    offset, mass = total
+    sums = GRID_STEP * (offset + np.arange(len(mass)) + sets / 2)
+    return sums, np.minimum(np.cumsum(mass), 1.0)
+
+
+def _trimmed(offset: int, mass: np.ndarray) -> tuple[int, np.ndarray]:
+    kept = np.flatnonzero(mass >= NEGLIGIBLE * mass.max())
+    return offset + int(kept[0]), mass[kept[0] : kept[-1] + 1].copy()
+
+
+@numba.njit(cache=True)
+def _convolve(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover (compiled)
+    """The full discrete convolution, each output summed in one fixed order. np.convolve hands long sums to BLAS,
+    which splits them over as many threads as it is allowed, so its last bits depend on the process (a Dask
+    worker runs BLAS on one thread); this loop gives the same bits everywhere."""
+    out = np.zeros(len(a) + len(b) - 1)
+    for i in range(len(a)):
+        weight = a[i]
+        for j in range(len(b)):
+            out[i + j] += weight * b[j]
+    return out
