@@ -1,13 +1,16 @@
 """Benchmark tables from pytest-benchmark JSON: per-problem times, the performance targets, baseline comparison.
 
 Every figure is a ratio between benchmarks of one run on one machine, so targets do not depend on how fast
-the machine is, and a comparison with a baseline run normalises each time by a reference of its own run.
+the machine is, and a comparison with a baseline run normalises each time by a reference of its own run. The scale
+section is the exception: wall times of one experiment's cells in-process and on local Dask workers, and their ratio.
 """
 
+import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from estimators.registry import builtin_names
@@ -29,12 +32,17 @@ class Subject:
     OPEN3D_PER_PROBLEM = "open3d, one call per problem"
     OPEN3D_CONVERSION_PER_PROBLEM = "open3d + conversion, one call per problem"
     COLD_START = "compiling the kernels, then a first call"
+    SCALE_IN_PROCESS = "in-process"
+    SCALE_ON_DASK = "local Dask workers"
 
     @staticmethod
     def numpy_path(name: str) -> str:
         """A built-in run on the numpy reference path (`estimators.backend`)."""
         return f"{name} (numpy path)"
 
+
+SCALE_CONFIG = "table3_large"
+"""The config (experiments/configs/scale/, outside `make reproduce`) that tests/benchmarks/test_scale.py runs."""
 
 NOISE_BAND = 0.30
 """bench-compare flags a benchmark whose time relative to its run's reference grew by more than this."""
@@ -170,8 +178,142 @@ def cold_start(frame: pd.DataFrame) -> list[str]:
     ]
 
 
-def render(frame: pd.DataFrame, machine: dict) -> str:
-    """The Markdown of results/benchmarks.md."""
+def scale_runs(document: dict | None) -> dict[str, dict]:
+    """The scale benchmark's runs by subject (each its extra_info and wall time); none in a JSON from before it."""
+    runs = {}
+    for bench in (document or {}).get("benchmarks", []):
+        info = bench["extra_info"]
+        if info.get("scenario") == "scale":
+            runs[info["subject"]] = info | {"wall_s": bench["stats"]["median"]}
+    return runs
+
+
+def best_split(seconds: list[float], workers: int, once: float = 0.0) -> float:
+    """The shortest makespan of cells taking these times on `workers` workers, each worker that runs any also
+    paying `once`: every assignment is tried, which is cheap for the handful of cells of a scale config."""
+    return min(
+        max(sum(t for t, w in zip(seconds, assignment, strict=True) if w == k) + once * (k in assignment)
+            for k in range(workers))
+        for assignment in itertools.product(range(workers), repeat=len(seconds))
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ScaleFigures:
+    """The speed-up measured on Dask, and what the in-process cell times predict for that many workers."""
+
+    speed_up: float  # in-process wall time / on-Dask wall time
+    split: float  # in-process time / the best split of the in-process cell times
+    once_s: float  # one-time work: the first cell's time beyond the median of the others
+    split_with_once: float  # as `split`, the first cell less `once_s`, which every worker pays
+
+
+def _figures(runs: dict[str, dict]) -> ScaleFigures | None:
+    if Subject.SCALE_IN_PROCESS not in runs or Subject.SCALE_ON_DASK not in runs:
+        return None
+    alone, dask = runs[Subject.SCALE_IN_PROCESS], runs[Subject.SCALE_ON_DASK]
+    cells = [seconds for _, seconds in alone["cell_seconds"]]
+    once = max(0.0, cells[0] - float(np.median(cells[1:]))) if len(cells) > 1 else 0.0
+    total, workers = sum(cells), dask["workers"]
+    return ScaleFigures(alone["wall_s"] / dask["wall_s"], total / best_split(cells, workers), once,
+                        total / best_split([cells[0] - once, *cells[1:]], workers, once))  # fmt: skip
+
+
+def scale_section(runs: dict[str, dict]) -> list[str]:
+    """The "Scale: cells on Dask" lines of results/benchmarks.md; none when the JSON has no scale runs."""
+    if not runs:
+        return []
+    first = next(iter(runs.values()))
+    sizes = ", ".join(str(n) for n in first["sizes"])
+    rows = [[run["subject"], run["workers"], f"{run['wall_s']:.1f}", f"{run['cells_per_s']:.3g}",
+             f"{run['estimates_per_s']:,.0f}", ", ".join(f"{m:,.0f}" for m in run["peak_mib_per_worker"])]
+            for run in runs.values()]  # fmt: skip
+    columns = ["executor", "processes running cells", "wall s", "cells/s", "estimates/s", "peak MiB per process"]
+    lines = [
+        "## Scale: cells on Dask",
+        "",
+        f"`{first['config']}` (`experiments/configs/scale/`, not part of `make reproduce`): the Table 3 protocol "
+        f"with {first['point_sets']:,} point sets x {first['noise_draws']} noise draws at N = {sizes}, "
+        f"{first['estimators']} estimators: {first['cells']} cells, {first['estimates']:,} estimates. Each executor "
+        f"ran every cell once (`runner.tables`), on a machine with {first['cpu_count']} logical cores.",
+        "",
+        markdown_table(pd.DataFrame(rows, columns=columns)),
+        "",
+    ]
+    if Subject.SCALE_IN_PROCESS in runs:
+        lines += [f"Peak memory: in-process, the whole benchmark process's, earlier benchmarks included "
+                  f"({runs[Subject.SCALE_IN_PROCESS]['peak_before_mib']:,.0f} MiB before this run); on Dask, each "
+                  "worker's own process's.", ""]  # fmt: skip
+    figures = _figures(runs)
+    if figures is None:
+        return [*lines, "No run on Dask in this benchmark run, so no speed-up.", ""]
+    alone, dask = runs[Subject.SCALE_IN_PROCESS], runs[Subject.SCALE_ON_DASK]
+    cells = ", ".join(f"{seconds:.1f} s (N = {n})" for n, seconds in alone["cell_seconds"])
+    busy = ", ".join(f"worker {i} {sum(times):.1f} s ({len(times)} cells)"
+                     for i, times in enumerate(dask["worker_cell_seconds"], 1))  # fmt: skip
+    differing = dask["differing_columns"]
+    same = (
+        f"The tables on the workers differ from the in-process ones in {', '.join(f'`{c}`' for c in differing)}, "
+        "where they must be the same bytes (docs/design.md, Sec. 16): the benchmark fails."
+        if differing
+        else "The tables on the workers are the in-process ones, value for value."
+    )
+    workers_threads = sorted({_threads(environment) for environment in dask["thread_environment"]})
+    in_process_threads = _threads(alone["thread_environment"][0])
+    threads = (
+        []
+        if workers_threads == [in_process_threads]
+        else [f"- Threads: the workers ran with {' or '.join(workers_threads)} (Dask's default), in-process with "
+              f"{in_process_threads}. What numpy hands to BLAS or OpenMP may use every core in-process and one per "
+              "worker on Dask, and a sum those libraries split over threads may round differently."]
+    )  # fmt: skip
+    return [
+        *lines,
+        f"**Speed-up on {dask['workers']} local workers against in-process: {figures.speed_up:.2f}x**, on "
+        f"{dask['cpu_count']} logical cores. Starting the cluster and loading the kernels on its workers took "
+        f"{dask['startup_s']:.1f} s, not counted. {same}",
+        "",
+        "What limits it:",
+        f"- The cells themselves. In-process they took {cells}. Split as well as possible over {dask['workers']} "
+        f"workers, those times give {figures.split:.2f}x.",
+        "- One-time work: the first cell of a process also computes what its later cells reuse (for this kind, the "
+        "distribution behind the limits table, cached per process), once in-process but once per worker on Dask. "
+        f"Taken as the first cell's time beyond the median of the others ({figures.once_s:.1f} s) and paid by "
+        f"every worker, the best split gives {figures.split_with_once:.2f}x.",
+        *threads,
+        f"- Computing cells took {busy}; the rest of the {dask['wall_s']:.1f} s is scheduling and moving cells and "
+        "tables.",
+        f"- {dask['workers']} workers on {dask['cpu_count']} logical cores, shared with whatever else the machine "
+        f"runs, cannot exceed {min(dask['workers'], dask['cpu_count'])}x.",
+        "",
+    ]
+
+
+def _threads(environment: dict[str, str | None]) -> str:
+    """The thread variables a process was started with, as NAME=value."""
+    return ", ".join(f"{name}={value}" for name, value in environment.items() if value is not None) or "none set"
+
+
+def scale_summary(path: Path) -> str:
+    """The report's line on the scale runs: the speed-up on local workers, with the core count; "" without them."""
+    if not Path(path).is_file():
+        return ""
+    runs = scale_runs(json.loads(Path(path).read_text()))
+    figures = _figures(runs)
+    if figures is None:
+        return ""
+    alone, dask = runs[Subject.SCALE_IN_PROCESS], runs[Subject.SCALE_ON_DASK]
+    return (
+        f"Scale (`{dask['config']}`, {dask['cells']} cells, {dask['estimates']:,} estimates): {dask['workers']} local "
+        f"Dask workers ran it in {dask['wall_s']:.1f} s against {alone['wall_s']:.1f} s in-process, a "
+        f"{figures.speed_up:.2f}x speed-up on {dask['cpu_count']} logical cores (the best split of its unequal "
+        f"cells, timed in-process, gives {figures.split_with_once:.2f}x with the one-time work repeated on every "
+        "worker)."
+    )
+
+
+def render(frame: pd.DataFrame, machine: dict, document: dict | None = None) -> str:
+    """The Markdown of results/benchmarks.md (with the scale section when `document`, the JSON, holds its runs)."""
     targets, met, checked = targets_table(frame)
     cpu = machine.get("cpu", {}).get("brand_raw", machine.get("processor", "unknown CPU"))
     return "\n".join(
@@ -205,6 +347,7 @@ def render(frame: pd.DataFrame, machine: dict) -> str:
             "",
             *cold_start(frame),
             "",
+            *scale_section(scale_runs(document)),
         ]
     )
 
@@ -221,7 +364,7 @@ def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None
     from .resultset import write_atomically
 
     frame, machine = load(json_path)
-    write_atomically(markdown_path, render(frame, machine))
+    write_atomically(markdown_path, render(frame, machine, json.loads(Path(json_path).read_text())))
     written = [markdown_path]
     if summary_path is not None:
         document = slim(json.loads(Path(json_path).read_text()))
@@ -241,7 +384,9 @@ def _normalised(frame: pd.DataFrame) -> pd.Series:
 
 def compare(baseline: Path, current: Path, band: float = NOISE_BAND) -> tuple[list[str], list[str]]:
     """(a line per benchmark, the regressions): time relative to the run's reference, baseline vs current."""
-    old, new = (_normalised(frame[frame.scenario != "cold"]) for frame in (load(baseline)[0], load(current)[0]))
+    # The cold start and the scale runs are single wall times with no reference of their own run: not compared.
+    old, new = (_normalised(frame[frame.scenario.isin(["single", "batch"])])
+                for frame in (load(baseline)[0], load(current)[0]))  # fmt: skip
     lines, regressions = [], []
     for name in sorted(set(old.index) & set(new.index)):
         change = new[name] / old[name] - 1

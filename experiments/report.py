@@ -79,6 +79,7 @@ def benchmarks_section(ctx: Context) -> str:
         return "## Speed against peers\n\n_No benchmark results in the results folder: run `make bench`._\n"
     frame, _ = benchmarks.load(path)
     table, met, checked = benchmarks.targets_table(frame)
+    scale = benchmarks.scale_summary(path)  # absent from benchmark runs made before the scale benchmark
     return "\n".join(
         [
             "## Speed against peers",
@@ -90,6 +91,7 @@ def benchmarks_section(ctx: Context) -> str:
             table,
             "",
             benchmarks.WHY,
+            *([scale, ""] if scale else []),
         ]
     )
 
