@@ -306,7 +306,7 @@ def scale_summary(path: Path) -> str:
     return (
         f"Scale (`{dask['config']}`, {dask['cells']} cells, {dask['estimates']:,} estimates): {dask['workers']} local "
         f"Dask workers ran it in {dask['wall_s']:.1f} s against {alone['wall_s']:.1f} s in-process, a "
-        f"{figures.speed_up:.2f}x speed-up on {dask['cpu_count']} logical cores (the best split of its unequal "
+        f"{figures.speed_up:.2f}x speed-up on {dask['cpu_count']} logical cores (the best split of its "
         f"cells, timed in-process, gives {figures.split_with_once:.2f}x with the one-time work repeated on every "
         "worker)."
     )

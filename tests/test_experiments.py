@@ -179,9 +179,27 @@ def test_fig4_verdicts_hold_under_noise_of_the_measured_size(factor):
     assert "the paper's claim for DQ: reproduces" in sentences[0]
     for seed in range(3):
         moved_blocks, moved_table = _perturbed(blocks, table, factor, seed)
-        assert timing_report.verdicts(moved_table, moved_blocks, sizes, experiment.seed) == judged
+        moved_verdicts = timing_report.verdicts(moved_table, moved_blocks, sizes, experiment.seed)
+        # The guarantee (docs/design.md, Sec. 13): noise of the measured size moves a verdict at most to "not
+        # decided", never to its opposite; the paper's claim for dq, and the orderings, do not move at all here.
+        assert {k: v for k, v in moved_verdicts.items() if k != "linear_in_paper_range"} == {
+            k: v for k, v in judged.items() if k != "linear_in_paper_range"
+        }
+        for name, verdict in moved_verdicts["linear_in_paper_range"].items():
+            assert verdict in (judged["linear_in_paper_range"][name], "not decided"), name
         moved = {"fig4.csv": moved_table, "fig4_blocks.csv": moved_blocks}
-        assert _without_numbers(timing_report.section(_Tables(moved), experiment)) == sentences
+        # Every sentence but the list of paper-range verdicts (checked above) keeps its words.
+        assert _beyond_paper_range(timing_report.section(_Tables(moved), experiment)) == _beyond_paper_range_of(
+            sentences
+        )
+
+
+def _beyond_paper_range(text: str) -> list[str]:
+    return _beyond_paper_range_of(_without_numbers(text))
+
+
+def _beyond_paper_range_of(sentences: list[str]) -> list[str]:
+    return [s for s in sentences if not s.startswith("- Over ## samples")]  # "3-30" once numbers are stripped
 
 
 def test_fig4_verdicts_follow_the_intervals():

@@ -60,6 +60,10 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         _agreement_sentence(sd, shown),
         "",
+        "Every estimator's regenerated values, with their 95% intervals:",
+        "",
+        markdown_table(_estimators_table(sd, settings.sizes)),
+        "",
     ]
     pooled = sd[sd.estimator == shown][["n_points", *(f"pooled_sd_{p}" for p in PARAMETERS)]].copy()
     pooled.columns = ["N", *(f"pooled {LABELS[p]}" for p in PARAMETERS)]
@@ -111,6 +115,15 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, shown: str, sizes: list
     columns = ["N", "parameter", f"`{shown}` (95%)", "first order", "limit", "published DQ", "ratio (95%)",
                "DQ attainable?", "published SVD", "`arun-svd` ratio (95%)", "SVD attainable?"]  # fmt: skip
     return pd.DataFrame(rows, columns=columns)
+
+
+def _estimators_table(sd: pd.DataFrame, sizes: list[int]) -> pd.DataFrame:
+    rows = []
+    for n in sizes:
+        for row in sd[sd.n_points == n].to_dict("records"):
+            cells = [_interval(row[f"sd_{p}"], row[f"sd_{p}_low"], row[f"sd_{p}_high"]) for p in PARAMETERS]
+            rows.append([n, f"`{row['estimator']}`", *cells])
+    return pd.DataFrame(rows, columns=["N", "estimator", *(LABELS[p] for p in PARAMETERS)])
 
 
 def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
@@ -236,7 +249,8 @@ def _infeasible(limits: pd.DataFrame) -> list[str]:
         lines.append(
             f"- **{_count(len(impossible), 'published value')} no geometry or origin can produce** under the stated "
             f"protocol (sigma 0.5 on every coordinate, points in the Feeder's box, the aggregation as stated): "
-            f"{listing(impossible)}. Each is below the first-order limit (translation sigma / sqrt(N) at the best "
+            f"{listing(impossible)}. {'Each is' if len(impossible) > 1 else 'It is'} below the first-order limit "
+            "(translation sigma / sqrt(N) at the best "
             "origin; theta at the largest inertia the box allows), and the stated aggregation reaches it with "
             "that probability even with every point set at the limit. An unbiased estimator cannot beat the "
             "limit; such a cell needs less noise, more draws or another aggregation (tested below)."
