@@ -72,6 +72,7 @@ def tables(
     failures: dict[tuple, BaseException] = {}
     bar = tqdm(total=len(keys), initial=len(done), desc=experiment.name, unit="cell", leave=False,
                dynamic_ncols=True, disable=None)  # fmt: skip
+    parallelism = executor.parallelism  # on Dask a round trip to the scheduler: once, not per finished cell
     with bar:
         for outcome in executor.run(experiment, names, todo, data_dir):
             if outcome.tables is None:
@@ -85,7 +86,7 @@ def tables(
                     store.save(outcome.key, outcome.tables)
             bar.update(1)
             pending = len(keys) - len(done) - len(failures)
-            bar.set_postfix(running=min(pending, executor.parallelism), failed=len(failures), refresh=False)
+            bar.set_postfix(running=min(pending, parallelism), failed=len(failures), refresh=False)
     if failures:
         raise CellsFailedError(experiment.name, failures)
     rows: dict[str, list[dict]] = {role: [] for role in kind.tables}

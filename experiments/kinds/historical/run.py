@@ -36,12 +36,13 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         parameters = estimated_parameters(T).reshape(sets, draws, 4)
         results[name] = (parameters, outcomes)
         resampled[name] = bootstrap_aggregates(parameters, ddof, bootstrap_rng(experiment, n), mean_of_set_sd_of_valid)
+    reference_value = mean_of_set_sd_of_valid(results[reference][0], ddof)
     rows = []
     for name in names:
         parameters, outcomes = results[name]
         value = mean_of_set_sd_of_valid(parameters, ddof)
         low, high = percentile_interval(resampled[name])
-        ratio = value / mean_of_set_sd_of_valid(results[reference][0], ddof)
+        ratio = value / reference_value
         ratio_low, ratio_high = percentile_interval(resampled[name] / resampled[reference])
         row = {"estimator": name, "n_points": n, "trials": len(outcomes), "failed": sum(bool(o) for o in outcomes),
                "failures": failure_summary(outcomes)}  # fmt: skip

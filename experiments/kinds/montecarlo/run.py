@@ -10,9 +10,11 @@ from ... import published, scenes
 from ...config import Experiment
 from . import PARAMETERS
 from .statistics import (
+    AGGREGATIONS,
     bootstrap_aggregates,
     estimated_parameters,
     expected_mean_of_set_sd,
+    expected_sample_sd,
     percentile_interval,
     predicted_set_sd,
     probability_mean_sd_at_most,
@@ -41,8 +43,8 @@ def bootstrap_rng(experiment: Experiment, n: int) -> np.random.Generator:
 
 def aggregate(parameters: np.ndarray, ddof: int) -> dict[str, float]:
     """parameters (sets, draws, 4): sd over the draws of each set, averaged over sets; and the pooled sd."""
-    per_set = parameters.std(axis=1, ddof=ddof).mean(axis=0)
-    pooled = parameters.reshape(-1, parameters.shape[-1]).std(axis=0, ddof=ddof)
+    per_set = AGGREGATIONS["mean-of-set-sd"](parameters, ddof)
+    pooled = AGGREGATIONS["pooled-sd"](parameters, ddof)
     row = {f"sd_{p}": float(v) for p, v in zip(PARAMETERS, per_set, strict=True)}
     row |= {f"pooled_sd_{p}": float(v) for p, v in zip(PARAMETERS, pooled, strict=True)}
     return row
@@ -100,8 +102,7 @@ def limit_rows(experiment: Experiment, n: int) -> list[dict]:
             value = float(cell[f"sd_{p}"].iloc[0])
             rows.append({
                 "method": method, "n_points": n, "parameter": p, "published": value, "limit": limits[p],
-                "expected_at_limit": float(expected_mean_of_set_sd(np.full((1, 1), limits[p]), draws,
-                                                                   settings.aggregation.ddof)[0]),
+                "expected_at_limit": float(expected_sample_sd(limits[p], draws, settings.aggregation.ddof)),
                 "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws,
                                                                    settings.aggregation.ddof),
             })  # fmt: skip

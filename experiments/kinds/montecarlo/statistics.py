@@ -109,10 +109,14 @@ def c4(draws: int) -> float:
     return float(np.sqrt(2 / (draws - 1)) * np.exp(special.gammaln(draws / 2) - special.gammaln((draws - 1) / 2)))
 
 
+def expected_sample_sd(sd, draws: int, ddof: int):
+    """E[s] of the sample sd (this ddof) of `draws` Gaussian values of standard deviation `sd`."""
+    return c4(draws) * (np.sqrt((draws - 1) / draws) if ddof == 0 else 1.0) * sd
+
+
 def expected_mean_of_set_sd(set_sd: np.ndarray, draws: int, ddof: int) -> np.ndarray:
     """The expected mean-of-set-sd aggregate, given each set's predicted sd: (..., sets, 4) -> (..., 4)."""
-    scale = c4(draws) * (np.sqrt((draws - 1) / draws) if ddof == 0 else 1.0)
-    return scale * set_sd.mean(axis=-2)
+    return expected_sample_sd(set_sd.mean(axis=-2), draws, ddof)
 
 
 def translation_limit(sigma: float, n_points: int) -> float:
