@@ -13,13 +13,21 @@ invariant everywhere:
         check(estimator)
 """
 
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .errors import DegenerateInputError, EstimatorShapeError, InvalidInputError, PluginUnavailableError
+from .conditioning import MAX_IMPRECISION
+from .errors import (
+    DegenerateInputError,
+    EstimatorShapeError,
+    IllConditionedWarning,
+    InvalidInputError,
+    PluginUnavailableError,
+)
 from .geometry import apply, cost, random_rotations, rotation_error
 from .registry import Estimator, as_estimator, get, unavailable
 
@@ -321,6 +329,30 @@ def check_uses_directions(estimator: Estimator) -> None:
     points_only = {k: v for k, v in noisy.items() if "direction" not in k}
     change = rotation_error(estimator.estimate(**noisy)[:3, :3], estimator.estimate(**points_only)[:3, :3])
     assert change > 1e-6, "adding noisy directions did not change the estimate: are they ignored?"
+
+
+@_check("directions")
+def check_does_not_trust_nearly_parallel_directions(estimator: Estimator) -> None:
+    # Nearly parallel directions (a flat patch's normals) beside well-spread points: exact, or refused or warned.
+    # Rounding moves a rotation solved from such directions by up to eps / spread^2: over these twelve draws a solve
+    # that trusts them is off by more than MAX_IMPRECISION in about two of three.
+    rng = np.random.default_rng(26)
+    for draw in range(12):
+        spread, noise = (1e-7, 1.35e-7, 3e-7)[draw % 3], (0.0, 1e-12)[draw // 6]
+        scene = _scene(26 + draw, n_points=40)
+        directions = _unit([0.0, 0.0, 1.0] + spread * rng.standard_normal((3, 3)))
+        measured = _unit(directions @ scene.T[:3, :3].T + noise * rng.standard_normal((3, 3)))
+        inputs = dict(scene.inputs, model_directions=directions, measured_directions=measured)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                T = estimator.estimate(**inputs, on_degenerate="warn")
+            except DegenerateInputError:
+                continue
+        if any(issubclass(w.category, IllConditionedWarning) for w in caught):
+            continue
+        what = f"draw {draw}: three directions {spread:g} apart (noise {noise:g}) beside 40 points"
+        _assert_transform_close(T, scene.T, scene.scale, MAX_IMPRECISION, what)
 
 
 @_check()

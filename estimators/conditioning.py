@@ -4,18 +4,29 @@ The rotation of the joint cost maximises tr(R^T H) over proper rotations, H the 
 measured features (`Moments.cross_covariance`). With its singular values s1 >= s2 >= s3 and d the sign of det H,
 the maximiser is unique exactly when the gap s2 + d s3 is positive (Umeyama 1991: rank at least two, and when
 det H < 0, where the best proper rotation is a reflection's neighbour, also s2 > s3), and a perturbation dH of H
-moves it by at most |dH| / gap. H as computed carries rounding of up to about (n + 8) eps times
-`Moments.cross_magnitude` for n features (gamma_n for sums of n terms, Higham 2002, eq. 3.5, and a few eps for
-the centring and the SVD). Hence, per problem:
+moves it by at most |dH| / gap. H as computed carries rounding of up to about (k + 8) eps times
+`Moments.cross_magnitude`, with k the summation depth of its sums (`summation_depth`: n for n features up to
+`moments.CHUNK`, since gamma_n bounds a sum of n terms in any order, Higham 2002, eq. 3.5; beyond, a chunk's n plus
+one per further chunk) and a few eps for the centring and the SVD. Hence, per problem:
 
 - gap at most that rounding: no unique optimum, whatever the estimator; DegenerateInputError naming the case;
 - rounding / gap above MAX_IMPRECISION: the data fix the rotation only to that many radians; DegenerateInputError,
   or with on_degenerate="warn" the estimate with an IllConditionedWarning stating the precision.
 
+That bound treats every entry of H as carrying the rounding of its largest one. Where it calls a problem
+ill-conditioned, `require_determined` takes the closer look (`refined`): each entry's rounding bounded from the
+per-axis sums of squares (Cauchy-Schwarz), and projected on the singular vectors of each of the three planes of
+rotation, whose first-order move is (u_i^T dH v_j - u_j^T dH v_i) / (sigma_i + sigma_j) (the polar factor's
+perturbation); only the plane of the two smaller singular values has the small denominator. So a long thin beam
+or a line 1e-4 thick, whose small singular values come from small coordinates summed with small rounding, is
+accepted, while the solve's own rounding (8 eps |H|, in every plane) still refuses data that are truly too thin.
+
 Every threshold is relative to the problem's own scale (the moments are scale-free) and to its own rounding.
 """
 
 import contextlib
+import dataclasses
+import functools
 import warnings
 from dataclasses import dataclass
 from functools import cached_property
@@ -24,7 +35,7 @@ from typing import Literal
 import numpy as np
 
 from .errors import DegenerateInputError, IllConditionedWarning, batch_location
-from .moments import Moments
+from .moments import CHUNK, Moments
 
 EPS = float(np.finfo(float).eps)
 
@@ -34,9 +45,20 @@ MAX_IMPRECISION = 1e-6
 OnDegenerate = Literal["raise", "warn"]
 
 
+SOLVE_ROUNDING = 8
+"""eps times |H| for the centring and the solve itself (SVD or eigenvector), beyond the rounding of the sums."""
+
+
+def summation_depth(count):
+    """The longest chain of roundings a sum of `count` terms puts on one term: `count` up to moments.CHUNK terms,
+    whatever order they are added in; beyond, one chunk's chain plus one addition per further chunk, since every
+    path adds CHUNK-term partial sums in order (plain arithmetic, so the compiled gate compiles this very code)."""
+    return count if count <= CHUNK else CHUNK + (count - 1) // CHUNK
+
+
 def rounding_of_sums(features: int, magnitude: np.ndarray) -> np.ndarray:
-    """Absolute rounding of a sum of `features` terms whose absolute values add up to `magnitude`."""
-    return (features + 8) * EPS * magnitude
+    """Absolute rounding of a sum of `features` terms whose absolute values add up to `magnitude`, plus the solve's."""
+    return (summation_depth(features) + SOLVE_ROUNDING) * EPS * magnitude
 
 
 def singular_values(H: np.ndarray) -> np.ndarray:
@@ -78,6 +100,7 @@ class Conditioning:
     determinant_sign: np.ndarray  # d, (...)
     rounding: np.ndarray  # the absolute rounding H can carry, (...)
     gap: np.ndarray  # s2 + d s3, or a lower bound on it where that bound already shows it well conditioned
+    refined_precision: np.ndarray | None = None  # the plane-by-plane bound (`refined`), inf where not taken
 
     @cached_property
     def undetermined(self) -> np.ndarray:
@@ -88,7 +111,8 @@ class Conditioning:
     def precision(self) -> np.ndarray:
         """How far rounding can move the rotation (radians, at most); infinite where it is undetermined."""
         with np.errstate(divide="ignore"):
-            return np.where(self.undetermined, np.inf, self.rounding / np.where(self.undetermined, 1.0, self.gap))
+            coarse = np.where(self.undetermined, np.inf, self.rounding / np.where(self.undetermined, 1.0, self.gap))
+        return coarse if self.refined_precision is None else np.minimum(coarse, self.refined_precision)
 
     @cached_property
     def ill_conditioned(self) -> np.ndarray:
@@ -122,6 +146,72 @@ def assess(moments: Moments) -> Conditioning:
     return assess_matrix(moments.cross_covariance, moments.features, moments.cross_magnitude)
 
 
+def assess_problem(problem) -> Conditioning:
+    """The conditioning of a validated `Problem`, with the plane-by-plane bound where the first finds it wanting."""
+    m = problem.moments
+    rounding = functools.partial(entry_rounding, problem, m)
+    return refined(assess(m), m.cross_covariance, rounding, m.cross_magnitude)
+
+
+def refined(conditioning: Conditioning, H: np.ndarray, entry_rounding, magnitude: np.ndarray) -> Conditioning:
+    """`conditioning` with the plane-by-plane bound (module notes) for its ill-conditioned problems.
+
+    `entry_rounding(flagged)` gives the (k, 3, 3) bounds on the rounding of each entry of H for the k flagged
+    problems; `magnitude` is the scale of H's solve rounding (`Moments.cross_magnitude`, or the feature subset's).
+    """
+    flagged = conditioning.ill_conditioned
+    if not flagged.any():
+        return conditioning
+    # A boolean index, 0-d included, selects the flagged problems along one new leading axis.
+    U, s, Vh = np.linalg.svd(np.asarray(H)[flagged])
+    sigma = s * np.stack([np.ones(len(s)), np.ones(len(s)), conditioning.determinant_sign[flagged]], -1)
+    G = np.swapaxes(np.abs(U), -1, -2) @ entry_rounding(flagged) @ np.abs(np.swapaxes(Vh, -1, -2))  # |u_i|^T E |v_j|
+    solve = SOLVE_ROUNDING * EPS * np.asarray(magnitude)[flagged]
+    total = np.zeros(len(s))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            moved = (G[:, i, j] + G[:, j, i] + solve) / (sigma[:, i] + sigma[:, j])
+            total += np.where(sigma[:, i] + sigma[:, j] > 0, moved, np.inf) ** 2
+    precision = np.full(flagged.shape, np.inf)
+    precision[flagged] = np.sqrt(total)
+    return dataclasses.replace(conditioning, refined_precision=precision)
+
+
+def entry_rounding(problem, m: Moments, selected, points: bool = True, directions: bool = True) -> np.ndarray:
+    """Bounds on the rounding of each entry of H's point part (`points`) and direction part (`directions`) for
+    the `selected` problems (a boolean mask of the batch shape, 0-d for one problem), (k, 3, 3).
+
+    Entry (i, j) of sum b x0 x^T adds terms of absolute sum at most sqrt(sum b x0_i^2 sum b x_j^2) (Cauchy-Schwarz),
+    in the moments' frame; the centring correction adds |sum b x0_i| |sum b x_j| / W, the directions
+    sqrt(sum a n0_i^2 sum a n_j^2). Each is rounded by the summation depth and four roundings per term.
+    """
+
+    def pick(array, item_ndim):
+        array = np.asarray(array)
+        return np.broadcast_to(array, (*selected.shape, *array.shape[array.ndim - item_ndim :]))[selected]
+
+    total = np.zeros((int(selected.sum()), 3, 3))
+    if points:
+        scale = np.where(pick(m.scale, 0) > 0, pick(m.scale, 0), 1.0)[:, None, None]
+        model = (pick(problem.model_points, 2) - pick(m.model_origin, 1)[:, None]) / scale
+        measured = (pick(problem.measured_points, 2) - pick(m.measured_origin, 1)[:, None]) / scale
+        weights = pick(problem.point_weights, 1)
+        b = weights / weights.max(axis=-1, keepdims=True)
+        model_squares = np.sqrt(np.einsum("kn,kni->ki", b, model**2))
+        measured_squares = np.sqrt(np.einsum("kn,kni->ki", b, measured**2))
+        correction = np.abs(pick(m.model_sum, 1))[:, :, None] * np.abs(pick(m.measured_sum, 1))[:, None, :]
+        total += pick(m.point_share, 0)[:, None, None] * (
+            model_squares[:, :, None] * measured_squares[:, None, :]
+            + correction / pick(m.point_weight, 0)[:, None, None]
+        )
+    if directions and problem.model_directions.shape[-2]:
+        a = pick(problem.direction_weights, 1) * pick(m.direction_scale, 0)[:, None]
+        model_squares = np.sqrt(np.einsum("kn,kni->ki", a, pick(problem.model_directions, 2) ** 2))
+        measured_squares = np.sqrt(np.einsum("kn,kni->ki", a, pick(problem.measured_directions, 2) ** 2))
+        total += model_squares[:, :, None] * measured_squares[:, None, :]
+    return (summation_depth(m.features) + 4) * EPS * total
+
+
 def require_determined(problem, on_degenerate: OnDegenerate = "raise") -> None:
     """Raise DegenerateInputError unless the features determine one rigid transform well enough.
 
@@ -131,7 +221,7 @@ def require_determined(problem, on_degenerate: OnDegenerate = "raise") -> None:
     batch_shape = problem.batch_shape
     if problem.model_points.shape[-2] == 0:
         raise DegenerateInputError("no points: the translation is not determined without at least one point")
-    conditioning = assess(problem.moments)
+    conditioning = assess_problem(problem)
     if conditioning.undetermined.any():
         raise DegenerateInputError(_cause(problem, conditioning, conditioning.undetermined, nearly=False))
     ill = conditioning.ill_conditioned

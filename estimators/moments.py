@@ -34,6 +34,11 @@ SAFE_SCALE = (1e-100, 1e100)
 and L^2: squares of coordinates up to 1e100 summed over up to 1e100 points stay within double precision's normal
 range. Unequal weights scale the coordinates first: a tiny weight times a tiny square could underflow."""
 
+CHUNK = 4096
+"""Sums over more points (or directions) than this are taken CHUNK terms at a time and the partial sums added in
+order, on both paths (`compiled.sums` too): the rounding of a sum then grows with CHUNK plus the number of chunks,
+not with the number of terms (`conditioning.summation_depth`), whatever order BLAS adds a chunk's terms in."""
+
 FAR_FROM_REFERENCE = 4.0
 """Moments are taken again about the weighted centroid when the squared distance from the reference point to the
 centroid exceeds this many times the points' mean squared spread: centring then loses at most log10(5) digits."""
@@ -154,8 +159,12 @@ class Moments:
         point_share = np.where(log_total > -np.inf, np.exp(log_points - log_total), 1.0)
         direction_scale = np.where(a_max > 0, np.exp(log_directions - log_total) / np.where(a_max > 0, a_max, 1), 0)
         a = problem.direction_weights * direction_scale[..., None]
-        direction_cross = np.swapaxes(problem.model_directions * a[..., None], -1, -2) @ problem.measured_directions
-        sums = _uniform_sums(model, measured) if uniform else _weighted_sums(model, measured, b)
+        directions = (problem.model_directions, problem.measured_directions)
+        direction_cross, direction_weight = _in_chunks(_direction_sums, directions, a)
+        if uniform:
+            sums = _in_chunks(_uniform_sums, (model, measured))
+        else:
+            sums = _in_chunks(_weighted_sums, (model, measured), b)
         count, model_sum, measured_sum, model_square, measured_square, cross = sums
         return cls(
             point_weight=np.broadcast_to(count, batch_shape).astype(float) if uniform else count,
@@ -170,7 +179,7 @@ class Moments:
             point_share=np.asarray(point_share, dtype=float),
             direction_scale=np.asarray(direction_scale, dtype=float),
             direction_cross=direction_cross.reshape((*batch_shape, 3, 3)),
-            direction_weight=a.sum(axis=-1),
+            direction_weight=direction_weight,
             features=problem.model_points.shape[-2] + problem.model_directions.shape[-2],
         )
 
@@ -189,6 +198,30 @@ def _extent(points: np.ndarray, used: np.ndarray | None = None) -> np.ndarray:
     if used is None:  # two flat reductions, no temporary array
         return np.maximum(points.max(axis=(-2, -1)), -points.min(axis=(-2, -1)))
     return np.where(used, np.abs(points).max(axis=-1), 0.0).max(axis=-1)
+
+
+def _in_chunks(sums, coordinates: tuple[np.ndarray, ...], weights: np.ndarray | None = None):
+    """`sums(*coordinates[, weights])` over the features (axis -2 of the coordinates, -1 of the weights), taken
+    CHUNK features at a time with the partial results added in order (see CHUNK); tuples of results add entrywise."""
+    count = coordinates[0].shape[-2]
+    if count <= CHUNK:
+        return sums(*coordinates) if weights is None else sums(*coordinates, weights)
+    total = None
+    for start in range(0, count, CHUNK):
+        part = tuple(c[..., start : start + CHUNK, :] for c in coordinates)
+        part = sums(*part) if weights is None else sums(*part, weights[..., start : start + CHUNK])
+        if total is None:
+            total = part
+        elif isinstance(part, tuple):
+            total = tuple(t + p for t, p in zip(total, part, strict=True))
+        else:
+            total = total + part
+    return total
+
+
+def _direction_sums(model_directions: np.ndarray, measured_directions: np.ndarray, a: np.ndarray) -> tuple:
+    """(sum a n0 n^T, sum a)."""
+    return np.swapaxes(model_directions * a[..., None], -1, -2) @ measured_directions, a.sum(axis=-1)
 
 
 def _uniform_sums(model: np.ndarray, measured: np.ndarray) -> tuple:

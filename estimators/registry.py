@@ -63,6 +63,7 @@ class Estimator:
     package: str = ""  # the distribution it comes from, and its version
     version: str = ""
     kernel: int = -1  # a built-in's index in backend.COMPILED_METHODS, -1 without a compiled path
+    takes_on_degenerate: bool = False  # the solver has an `on_degenerate` keyword: it judges its own feature subset
 
     @property
     def label(self) -> str:
@@ -111,7 +112,7 @@ class Estimator:
             if T is not None:
                 return T
         require_determined(problem, on_degenerate)
-        return self.solve(problem)
+        return self.solve(problem, on_degenerate)
 
     def _completed(self, kernels, outcome) -> np.ndarray | None:
         """The compiled path's answer, with the numpy path's answers to any problems it left; None where the numpy
@@ -138,12 +139,13 @@ class Estimator:
             estimator=f"estimator {self.name!r}",
         )
 
-    def solve(self, problem: Problem) -> np.ndarray:
+    def solve(self, problem: Problem, on_degenerate: OnDegenerate = "raise") -> np.ndarray:
         """Call the solver on an already validated problem (no uniqueness check), holding it to the output
         contract: an exception of its own is an EstimatorError naming it, a malformed answer an
-        EstimatorContractError."""
+        EstimatorContractError. A solver that takes `on_degenerate` gets it (docs/design.md, Sec. 9)."""
+        policy = {"on_degenerate": on_degenerate} if self.takes_on_degenerate else {}
         if self.takes == "moments":
-            return self._checked(self._call(problem.moments), problem.batch_shape)
+            return self._checked(self._call(problem.moments, **policy), problem.batch_shape)
         # Array solvers see the problem in the moments' frame: about a reference point of each cloud, scaled to
         # unit extent, weights at most 1 (see `Moments`); their answer is mapped back. So every plugin inherits
         # the built-ins' range of scales, and none sees a coordinate its squares could overflow.
@@ -165,6 +167,7 @@ class Estimator:
             (problem.measured_points - m.measured_origin[..., None, :]) / scale,
             point_weights=b,
             **directions,
+            **policy,
         )
         return from_reference_frames(self._checked(T, problem.batch_shape), m.model_origin, m.measured_origin, unit)
 
@@ -323,6 +326,10 @@ def as_estimator(
     def attribute(key: str, default: Any) -> Any:
         return metadata_overrides.get(key, getattr(source, key, default))
 
+    try:
+        takes_on_degenerate = "on_degenerate" in inspect.signature(solver).parameters
+    except (TypeError, ValueError):  # a builtin or extension callable without a signature
+        takes_on_degenerate = False
     reference = attribute("reference", "")
     summary = attribute("summary", "") or _first_docstring_line(source)
     if not summary or not reference:
@@ -337,6 +344,7 @@ def as_estimator(
         historical=bool(attribute("historical", False)),
         takes=attribute("takes", "arrays"),
         kernel=backend.COMPILED_METHODS.index(name) if metadata_overrides.get("compiled") else -1,
+        takes_on_degenerate=takes_on_degenerate,
         solver=solver,
         origin=origin,
         package=package,

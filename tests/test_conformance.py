@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 import estimators
-from estimators import PluginUnavailableError
+from estimators import PluginUnavailableError, dualquat
 from estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
+from estimators.conditioning import assess_matrix
+from estimators.geometry import homogeneous
+from estimators.linalg import rotation_quaternion
 from estimators.registry import Estimator, as_estimator, bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
@@ -136,3 +139,18 @@ def test_kit_catches_wrong_answers(solver, expected_failures):
     estimator = as_estimator(solver, "wrong", origin="test", reference="test", summary="test")
     failed = {r.check for r in run_checks(estimator) if not r.passed}
     assert expected_failures <= failed
+
+
+def _trusts_nearly_parallel_directions(m):
+    """The separate solve as it once was: the directions whenever their gap beats rounding, however small."""
+    H = np.where(~assess_matrix(m.direction_cross, m.features, m.direction_weight).undetermined[..., None, None],
+                 m.direction_cross, m.centred_cross)  # fmt: skip
+    R = dualquat.rotation_matrix(rotation_quaternion(dualquat.product_sum(np.swapaxes(H, -1, -2)), H))
+    return homogeneous(R, m.translation(R))
+
+
+def test_kit_catches_a_separate_solve_that_trusts_nearly_parallel_directions():
+    flags = {"supports_directions": True, "joint_optimum": False, "takes": "moments"}
+    estimator = as_estimator(_trusts_nearly_parallel_directions, "trusting", origin="t", reference="t", summary="t", **flags)
+    failed = {r.check for r in run_checks(estimator) if not r.passed}
+    assert failed == {"check_does_not_trust_nearly_parallel_directions"}

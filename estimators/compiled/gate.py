@@ -11,10 +11,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..conditioning import EPS, MAX_IMPRECISION
+from .. import conditioning
+from ..conditioning import EPS, MAX_IMPRECISION, SOLVE_ROUNDING
 from . import small, sums
 
 MARGIN = 4.0
+
+summation_depth = njit(cache=True, inline="always")(conditioning.summation_depth)  # the same code, compiled
 
 
 @njit(cache=True, inline="always")
@@ -34,7 +37,7 @@ def rounding_and_gap(H, features, magnitude) -> tuple[float, float]:
     The gap comes from the minors bound where that already certifies the margin, else from the singular values.
     Both are computed on H scaled to entries of order 1, so no product of entries underflows or overflows.
     """
-    rounding = (features + 8) * EPS * magnitude
+    rounding = (summation_depth(features) + SOLVE_ROUNDING) * EPS * magnitude
     scale = small.max_abs(H)
     if scale == 0:
         return rounding, 0.0
@@ -60,8 +63,9 @@ def clearly_well_determined(rounding, gap) -> bool:
 
 
 @njit(cache=True, inline="always")
-def clearly_undetermined(rounding, gap) -> bool:
-    return MARGIN * gap <= rounding
+def clearly_unusable(rounding, gap) -> bool:
+    """Clearly undetermined or ill-conditioned: the numpy path would not solve from these features."""
+    return rounding >= MARGIN * MAX_IMPRECISION * gap
 
 
 @njit(cache=True, inline="always")

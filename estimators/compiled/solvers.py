@@ -119,12 +119,13 @@ def horn_quaternion(m, H, T) -> bool:
 
 @njit(cache=True)
 def faugeras_hebert(m, H, T) -> bool:
-    """`estimators.faugeras_hebert`: the rotation from the directions if they fix it, else from the points."""
+    """`estimators.faugeras_hebert`: the rotation from the directions if they fix it precisely, else from the points
+    if they do; anything near either threshold, and imprecise sets, are left to the numpy path."""
     features = m[sums.FEATURES]
     used = sums.direction_cross(m)  # the cross-moment the rotation comes from (H is the joint one)
     rounding, gap = gate.rounding_and_gap(used, features, m[sums.DIRECTION_WEIGHT])
     if not gate.clearly_well_determined(rounding, gap):
-        if not gate.clearly_undetermined(rounding, gap):
+        if not gate.clearly_unusable(rounding, gap):
             return False
         used = sums.centred_cross(m)
         rounding, gap = gate.rounding_and_gap(used, features, sums.cross_magnitude(m) - m[sums.DIRECTION_WEIGHT])

@@ -43,7 +43,7 @@ SIZE = 38
 # A chunk's partial sums: W, sum x0 (3), sum x (3), sum |x0|^2, sum |x|^2, sum x0 x^T (9), then the extent.
 PARTIAL = 19
 PARTIAL_EXTENT = 18
-CHUNK = 4096
+CHUNK = moments.CHUNK
 
 WEIGHT_RANGE = 1e-80
 """Unequal weights are summed unscaled only when every positive weight is at least this fraction of the largest:
@@ -251,20 +251,25 @@ def fill(model, measured, weights, model_directions, measured_directions, direct
     out[POINT_SHARE] = math.exp(log_points - log_total)
     direction_scale = math.exp(log_directions - log_total) / a_max if a_max > 0 else 0.0
     out[DIRECTION_SCALE] = direction_scale
-    direction_weight = 0.0
-    for k in range(m):
-        a = (direction_weights[k] if direction_weights.shape[0] else 1.0) * direction_scale
-        n0, n1 = model_directions[k], measured_directions[k]
-        for v in (n0, n1):
-            if not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
-                return False
-            if a > 0 and abs(math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) - 1) > UNIT_TOLERANCE:
-                return False
-        for i in range(3):
-            for j in range(3):
-                out[DIRECTION_CROSS + 3 * i + j] += a * n0[i] * n1[j]
-        direction_weight += a
-    out[DIRECTION_WEIGHT] = direction_weight
+    out[DIRECTION_WEIGHT] = 0.0
+    part = np.empty(10)  # a chunk's sum a n0 n^T and sum a, added to the totals in order (CHUNK)
+    for start in range(0, m, CHUNK):
+        part[:] = 0.0
+        for k in range(start, min(m, start + CHUNK)):
+            a = (direction_weights[k] if direction_weights.shape[0] else 1.0) * direction_scale
+            n0, n1 = model_directions[k], measured_directions[k]
+            for v in (n0, n1):
+                if not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
+                    return False
+                if a > 0 and abs(math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) - 1) > UNIT_TOLERANCE:
+                    return False
+            for i in range(3):
+                for j in range(3):
+                    part[3 * i + j] += a * n0[i] * n1[j]
+            part[9] += a
+        for j in range(9):
+            out[DIRECTION_CROSS + j] += part[j]
+        out[DIRECTION_WEIGHT] += part[9]
     return True
 
 
