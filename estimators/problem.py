@@ -2,7 +2,9 @@
 
 A Problem holds float64 arrays with one common batch shape; anything else raises `InvalidInputError` naming the
 argument, what is wrong and, in a batch, the first problem affected. Masked arrays (`numpy.ma`) are honoured: a
-feature with any masked coordinate, or a masked weight, gets weight zero, which removes it from the cost exactly.
+feature with any masked coordinate, or a masked weight, gets weight zero, which removes it from the cost exactly;
+for an estimator without weights it is left out of the arrays instead, and the others keep their weights, which must
+then be equal (docs/design.md, Sec. 7).
 """
 
 from dataclasses import dataclass
@@ -72,8 +74,11 @@ def _require_finite(array: np.ndarray, name: str, batch_shape: tuple[int, ...]) 
     raise InvalidInputError(f"{batch_location(bad, batch_shape)}{name} contain NaN or infinite values")
 
 
-def _weights(value, name: str, count: int, batch_shape: tuple[int, ...], masked) -> np.ndarray:
-    """Weights broadcast to the batch, zero where a feature is masked; InvalidInputError if negative or all zero."""
+def _weights(
+    value, name: str, count: int, batch_shape: tuple[int, ...], masked
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Weights broadcast to the batch, zero where a feature is masked (in a coordinate or in the weight itself), and
+    which features are masked (None if none can be); InvalidInputError if negative or all zero."""
     if value is None:
         weights, mask = np.broadcast_to(1.0, (*batch_shape, count)), None  # a read-only view: no allocation
     else:
@@ -91,14 +96,15 @@ def _weights(value, name: str, count: int, batch_shape: tuple[int, ...], masked)
         if negative.any():
             raise InvalidInputError(f"{batch_location(negative, batch_shape)}{name} must not be negative")
     excluded = [m for m in (masked, mask) if m is not None]
-    if excluded:
-        weights = np.where(np.logical_or.reduce(np.broadcast_arrays(*excluded)), 0.0, weights)
+    dropped = np.logical_or.reduce(np.broadcast_arrays(*excluded)) if excluded else None
+    if dropped is not None:
+        weights = np.where(dropped, 0.0, weights)
     if count and (all_zero := ~(weights > 0).any(axis=-1)).any():
         cause = "all zero or masked" if excluded else "all zero"
         raise InvalidInputError(
             f"{batch_location(all_zero, batch_shape)}{name} are {cause}: give at least one feature a positive weight"
         )
-    return weights
+    return weights, dropped
 
 
 def _mask_of(*masks, batch_shape: tuple[int, ...], count: int) -> np.ndarray | None:
@@ -159,17 +165,23 @@ def validate(
     n_points, n_directions = model.shape[-2], arrays["model_directions"].shape[-2]
     point_mask = _mask_of(*masks["points"], batch_shape=batch_shape, count=n_points)
     direction_mask = _mask_of(*masks["directions"], batch_shape=batch_shape, count=n_directions)
-    point_w = _weights(point_weights, "point_weights", n_points, batch_shape, point_mask)
-    direction_w = _weights(direction_weights, "direction_weights", n_directions, batch_shape, direction_mask)
+    point_w, point_dropped = _weights(point_weights, "point_weights", n_points, batch_shape, point_mask)
+    direction_w, direction_dropped = _weights(
+        direction_weights, "direction_weights", n_directions, batch_shape, direction_mask
+    )
     if not supports_weights:
-        if point_mask is not None or direction_mask is not None:
-            return _without_masked(arrays, point_w, direction_w, batch_shape, estimator)
+        masked = any(dropped is not None and dropped.any() for dropped in (point_dropped, direction_dropped))
+        if masked:
+            point_w, direction_w = _without_masked(
+                arrays, point_w, point_dropped, direction_w, direction_dropped, batch_shape, estimator
+            )
+        left_out = " once the masked features are left out" if masked else ""
         for name, weights in (("point_weights", point_w), ("direction_weights", direction_w)):
             uneven = (weights != weights[..., :1]).any(axis=-1) if weights.shape[-1] else np.zeros(batch_shape, bool)
             if uneven.any():
                 raise InvalidInputError(
-                    f"{batch_location(uneven, batch_shape)}{estimator} does not support weights; "
-                    f"{name} must be equal within each problem"
+                    f"{batch_location(uneven, batch_shape)}{estimator} does not support unequal weights; "
+                    f"{name} must be equal within each problem{left_out}"
                 )
     if has_directions:
         for name in ("model_directions", "measured_directions"):
@@ -185,24 +197,19 @@ def validate(
     return Problem(point_weights=point_w, direction_weights=direction_w, **arrays)
 
 
-def _without_masked(arrays: dict, point_w, direction_w, batch_shape: tuple[int, ...], estimator: str) -> Problem:
-    """For an estimator without weights: drop the masked features of a single problem (a batch would have to
-    keep a different number of features per problem, which arrays cannot)."""
+def _without_masked(
+    arrays: dict, point_w, point_dropped, direction_w, direction_dropped, batch_shape: tuple[int, ...], estimator: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """For an estimator without weights: leave the masked features of a single problem out of `arrays` (in place)
+    and return the weights of those kept, as given (a batch would have to keep a different number of features per
+    problem, which arrays cannot)."""
     if batch_shape:
         raise InvalidInputError(
             f"{estimator} does not support weights, so it cannot leave out masked features within a batch; pass "
             f"the problems one at a time, or only their unmasked features"
         )
-    points, directions = point_w > 0, direction_w > 0
-    kept = {name: array[points] if "points" in name else array[directions] for name, array in arrays.items()}
-    return validate(
-        kept["model_points"],
-        kept["measured_points"],
-        **(
-            {"model_directions": kept["model_directions"], "measured_directions": kept["measured_directions"]}
-            if len(direction_w)
-            else {}
-        ),
-        supports_weights=False,
-        estimator=estimator,
-    )
+    points = slice(None) if point_dropped is None else ~point_dropped
+    directions = slice(None) if direction_dropped is None else ~direction_dropped
+    for name in arrays:
+        arrays[name] = arrays[name][points if "points" in name else directions]
+    return point_w[points], direction_w[directions]

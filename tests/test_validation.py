@@ -5,8 +5,8 @@ import pytest
 
 import estimators
 from estimators import DegenerateInputError, InvalidInputError
-from estimators.geometry import apply, homogeneous, random_rotations
-from estimators.registry import as_estimator
+from estimators.geometry import apply, homogeneous, random_rotations, rotation_error
+from estimators.registry import as_estimator, bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")
@@ -133,7 +133,7 @@ def test_unequal_weights_rejected_by_an_unweighted_estimator(problem):
         supports_weights=False,
     )
     unweighted.estimate(inputs["model_points"], inputs["measured_points"], point_weights=np.full(10, 2.0))
-    with pytest.raises(InvalidInputError, match="does not support weights"):
+    with pytest.raises(InvalidInputError, match="does not support unequal weights"):
         unweighted.estimate(inputs["model_points"], inputs["measured_points"], point_weights=np.arange(1.0, 11))
 
 
@@ -145,3 +145,85 @@ def test_batch_error_names_the_problem(rng):
         InvalidInputError, match=r"problem \(3, 1\) of a batch of shape \(5, 2\): point_weights are all zero"
     ):
         dq.estimate(model, model, point_weights=weights)
+
+
+# --- masked features and weights (docs/design.md, Sec. 7) ---------------------------------------------------------
+
+UNWEIGHTED = [n for n in bundled_names() if not estimators.get(n).supports_weights]
+WEIGHTED = [n for n in bundled_names() if estimators.get(n).supports_weights]
+
+
+def _outlier_problem(rng):
+    """Noise-free pairs but for an outlier at index 3, and unequal weights."""
+    model = rng.uniform(-1, 1, (12, 3))
+    T = homogeneous(random_rotations(rng), rng.uniform(-1, 1, 3))
+    measured = apply(T, model)
+    measured[3] += 50.0
+    return model, measured, rng.uniform(0.1, 5, 12), T
+
+
+def _masked_row(array, row: int):
+    """`array` with the first entry of one row (a point's coordinate, or a weight) masked."""
+    mask = np.zeros(array.shape, bool)
+    mask.reshape(len(array), -1)[row, 0] = True
+    return np.ma.masked_array(array, mask)
+
+
+def test_peers_are_unweighted_where_their_libraries_are():
+    # open3d's TransformationEstimationPointToPoint and evo's umeyama_alignment take no weights.
+    assert {"open3d-umeyama", "evo-umeyama"} <= set(UNWEIGHTED)
+
+
+@pytest.mark.parametrize("name", UNWEIGHTED)
+def test_without_weights_the_features_kept_keep_their_weights_and_unequal_ones_are_refused(rng, name):
+    model, measured, weights, _ = _outlier_problem(rng)
+    for inputs in (
+        {"measured_points": _masked_row(measured, 3), "point_weights": weights},
+        {"measured_points": measured, "point_weights": _masked_row(weights, 3)},
+    ):
+        with pytest.raises(InvalidInputError, match=r"does not support unequal weights.*once the masked features"):
+            estimators.get(name).estimate(model, **inputs)
+    zero = np.r_[0.0, np.ones(11)]  # an explicit zero weight is a weight, not a mask
+    with pytest.raises(InvalidInputError, match="does not support unequal weights"):
+        estimators.get(name).estimate(model, _masked_row(measured, 3), point_weights=zero)
+
+
+@pytest.mark.parametrize("name", UNWEIGHTED)
+def test_without_weights_a_masked_coordinate_or_weight_drops_its_feature(rng, name):
+    model, measured, _, T = _outlier_problem(rng)
+    equal = np.where(np.arange(12) == 3, 7.0, 2.0)  # equal once the outlier is left out
+    for inputs in (
+        {"measured_points": _masked_row(measured, 3)},
+        {"measured_points": _masked_row(measured, 3), "point_weights": equal},
+        {"measured_points": measured, "point_weights": _masked_row(equal, 3)},
+        {"measured_points": measured, "point_weights": _masked_row(np.ones(12), 3)},
+    ):
+        assert rotation_error(estimators.get(name).estimate(model, **inputs)[:3, :3], T[:3, :3]) < 1e-12
+
+
+@pytest.mark.parametrize("name", UNWEIGHTED)
+def test_without_weights_a_batch_with_a_mask_but_nothing_masked_is_solved(rng, name):
+    model, measured, _, T = _outlier_problem(rng)
+    measured[3] = apply(T, model[3])
+    batch = np.stack([model, model]), np.stack([measured, measured])
+    answer = estimators.get(name).estimate(batch[0], np.ma.masked_array(batch[1], False))
+    assert rotation_error(answer[:, :3, :3], T[:3, :3]).max() < 1e-12
+    with pytest.raises(InvalidInputError, match="cannot leave out masked features within a batch"):
+        estimators.get(name).estimate(batch[0], _masked_row(batch[1], 1))
+
+
+@pytest.mark.parametrize("name", WEIGHTED)
+def test_with_weights_a_masked_feature_gets_weight_zero_and_the_others_keep_theirs(rng, name):
+    estimator = estimators.get(name)
+    model, measured, weights, _ = _outlier_problem(rng)
+    measured = measured + 0.05 * rng.standard_normal(measured.shape)  # so that the weights matter
+    kept = np.arange(12) != 3
+    reference = estimator.estimate(model[kept], measured[kept], point_weights=weights[kept])
+    for inputs in (
+        {"measured_points": _masked_row(measured, 3), "point_weights": weights},
+        {"measured_points": measured, "point_weights": _masked_row(weights, 3)},
+    ):
+        T = estimator.estimate(model, **inputs)
+        assert rotation_error(T[:3, :3], reference[:3, :3]) < 1e-12
+        extent = np.abs(model).max() + np.abs(measured[kept]).max()  # the rotation's error moves t by as much
+        np.testing.assert_allclose(T[:3, 3], reference[:3, 3], rtol=0, atol=1e-12 * extent)
