@@ -18,6 +18,10 @@ from .moments import Moments
 DIRECTION_UNIT_TOLERANCE = 1e-6
 """Direction vectors whose length differs from 1 by more than this are rejected, not silently normalised."""
 
+MAX_BATCH_DIMENSIONS = 31
+"""numpy broadcasts arrays of at most 32 dimensions (`np.broadcast`, behind `broadcast_arrays` and
+`broadcast_shapes`), and validation broadcasts weights and masks of shape batch + (count,)."""
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -43,7 +47,7 @@ class Problem:
         return Moments.of(self)
 
 
-def _as_float_array(value, name: str) -> tuple[np.ndarray, np.ndarray | None]:
+def _as_float_array(value, name: str, item_dimensions: int) -> tuple[np.ndarray, np.ndarray | None]:
     """The values as float64, and for a masked array its mask (masked values read as 0, then weighted out)."""
     mask = np.ma.getmaskarray(value) if np.ma.isMaskedArray(value) else None
     try:
@@ -52,6 +56,11 @@ def _as_float_array(value, name: str) -> tuple[np.ndarray, np.ndarray | None]:
         raise InvalidInputError(f"{name} could not be read as an array: {error}") from None
     if array.dtype.kind not in "biuf":
         raise InvalidInputError(f"{name} must hold real numbers; got dtype {array.dtype}")
+    if array.ndim - item_dimensions > MAX_BATCH_DIMENSIONS:
+        raise InvalidInputError(
+            f"{name} has {array.ndim - item_dimensions} batch dimensions; at most {MAX_BATCH_DIMENSIONS} are "
+            f"supported: reshape the batch to fewer dimensions"
+        )
     array = array.astype(np.float64, copy=mask is not None)
     if mask is not None:
         array[mask] = 0.0
@@ -59,7 +68,7 @@ def _as_float_array(value, name: str) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def _vectors(value, name: str) -> tuple[np.ndarray, np.ndarray | None]:
-    array, mask = _as_float_array(value, name)
+    array, mask = _as_float_array(value, name, item_dimensions=2)
     if array.ndim < 2 or array.shape[-1] != 3:
         raise InvalidInputError(f"{name} must have shape (..., count, 3); got {array.shape}")
     return array, None if mask is None else mask.any(axis=-1)
@@ -82,7 +91,7 @@ def _weights(
     if value is None:
         weights, mask = np.broadcast_to(1.0, (*batch_shape, count)), None  # a read-only view: no allocation
     else:
-        weights, mask = _as_float_array(value, name)
+        weights, mask = _as_float_array(value, name, item_dimensions=1)
         if weights.ndim == 0 or weights.shape[-1] != count:
             raise InvalidInputError(f"{name} must have shape (..., {count}) to match the features; got {weights.shape}")
         try:

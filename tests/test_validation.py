@@ -6,6 +6,7 @@ import pytest
 import estimators
 from estimators import DegenerateInputError, InvalidInputError
 from estimators.geometry import apply, homogeneous, random_rotations, rotation_error
+from estimators.problem import MAX_BATCH_DIMENSIONS
 from estimators.registry import as_estimator, bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
@@ -227,3 +228,27 @@ def test_with_weights_a_masked_feature_gets_weight_zero_and_the_others_keep_thei
         assert rotation_error(T[:3, :3], reference[:3, :3]) < 1e-12
         extent = np.abs(model).max() + np.abs(measured[kept]).max()  # the rotation's error moves t by as much
         np.testing.assert_allclose(T[:3, 3], reference[:3, 3], rtol=0, atol=1e-12 * extent)
+
+
+def test_batches_of_up_to_31_dimensions_and_a_clear_error_beyond(rng):
+    limit = MAX_BATCH_DIMENSIONS
+    model = rng.uniform(-1, 1, (2, 10, 3))
+    measured = model @ np.swapaxes(random_rotations(rng, (2,)), -1, -2) + 0.01 * rng.standard_normal(model.shape)
+    weights = rng.uniform(0.5, 2, (2, 10))
+    mask = np.zeros(model.shape, bool)
+    mask[1, 4, 2] = True  # masks and weights are broadcast with one dimension more than the batch
+    flat = dq.estimate(model, np.ma.masked_array(measured, mask), point_weights=weights)
+    deep = (1,) * (limit - 1) + (2,)
+    at_limit = dq.estimate(
+        model.reshape(*deep, 10, 3),
+        np.ma.masked_array(measured, mask).reshape(*deep, 10, 3),
+        point_weights=weights.reshape(*deep, 10),
+    )
+    np.testing.assert_array_equal(at_limit.reshape(2, 4, 4), flat)
+    for dimensions in (limit + 1, limit + 2, 60):  # numpy's own limit is 32, arrays' 64
+        shape = (*(1,) * (dimensions - 1), 2, 10, 3)
+        message = rf"model_points has {dimensions} batch dimensions; at most {limit} are supported"
+        with pytest.raises(InvalidInputError, match=message):
+            dq.estimate(model.reshape(shape), measured.reshape(shape))
+    with pytest.raises(InvalidInputError, match=rf"point_weights has {limit + 1} batch dimensions"):
+        dq.estimate(model[0], measured[0], point_weights=np.ones((*(1,) * (limit + 1), 10)))

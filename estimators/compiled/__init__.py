@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..problem import MAX_BATCH_DIMENSIONS
 from . import cache
 
 cache.prefer_thread_safe_threading()
@@ -91,7 +92,7 @@ def _estimate_general(method, model, measured, model_directions, measured_direct
     if len(model_shape) < 2 or model_shape[-1] != 3 or measured_shape[-2:] != model_shape[-2:]:
         return None
     batch_shape = _common_batch(model_shape[:-2], measured_shape[:-2])
-    if batch_shape is None:
+    if batch_shape is None or len(batch_shape) > MAX_BATCH_DIMENSIONS:  # validation says what is wrong
         return None
     point_weights = _weights(point_weights, batch_shape, model_shape[-2])
     if point_weights is None:
