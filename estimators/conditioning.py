@@ -16,6 +16,7 @@ Every threshold is relative to the problem's own scale (the moments are scale-fr
 """
 
 import contextlib
+import math
 import warnings
 from dataclasses import dataclass
 from functools import cached_property
@@ -128,37 +129,59 @@ def require_determined(problem, on_degenerate: OnDegenerate = "raise") -> None:
     The translation needs a point; the rotation a unique optimum (see the module notes). Ill-conditioned problems
     raise too, unless `on_degenerate="warn"`, which warns with IllConditionedWarning and lets the estimate run.
     """
-    batch_shape = problem.batch_shape
+    message = check_determined(problem, on_degenerate)
+    if message:
+        warnings.warn(message, IllConditionedWarning, stacklevel=3)
+
+
+Within = tuple[tuple[int, ...], np.ndarray]
+"""The shape of a batch and ascending flat indices into it: a Problem holding those problems of that batch."""
+
+
+def check_determined(problem, on_degenerate: OnDegenerate = "raise", within: Within | None = None) -> str | None:
+    """`require_determined`'s test: it raises alike, and returns the IllConditionedWarning's message instead of
+    issuing it (None if there is none), for a caller that issues it once its estimate has succeeded. With `within`
+    the messages name and count the problems in that batch, as a call on the whole batch would."""
     if problem.model_points.shape[-2] == 0:
         raise DegenerateInputError("no points: the translation is not determined without at least one point")
     conditioning = assess(problem.moments)
-    if conditioning.undetermined.any():
-        raise DegenerateInputError(_cause(problem, conditioning, conditioning.undetermined, nearly=False))
+    undetermined = conditioning.undetermined
+    if undetermined.any():
+        where = _location(undetermined, problem.batch_shape, within)
+        raise DegenerateInputError(_cause(problem, conditioning, undetermined, where, nearly=False))
     ill = conditioning.ill_conditioned
     if not ill.any():
-        return
+        return None
     worst = float(conditioning.precision[ill].max())
     message = (
-        f"{_cause(problem, conditioning, ill, nearly=True)}; the data fix the rotation only to about {worst:.1g} rad "
-        f"(more than {MAX_IMPRECISION:g})"
+        f"{_cause(problem, conditioning, ill, _location(ill, problem.batch_shape, within), nearly=True)}; the data "
+        f"fix the rotation only to about {worst:.1g} rad (more than {MAX_IMPRECISION:g})"
     )
     if on_degenerate == "warn":
-        count = f"{int(ill.sum())} of {ill.size} problems: " if batch_shape else ""
-        warnings.warn(f"{count}{message}", IllConditionedWarning, stacklevel=3)
-        return
+        size = ill.size if within is None else math.prod(within[0])
+        return f"{int(ill.sum())} of {size} problems: {message}" if problem.batch_shape else message
     raise DegenerateInputError(
         f"{message}. Pass on_degenerate='warn' to get the estimate anyway, with an IllConditionedWarning"
     )
 
 
+def _location(flagged: np.ndarray, batch_shape: tuple[int, ...], within: Within | None) -> str:
+    """`batch_location` of the first flagged problem, in the batch `within` names if given."""
+    if within is None:
+        return batch_location(flagged, batch_shape)
+    shape, indices = within
+    whole = np.zeros(shape, bool)
+    whole.flat[indices[flagged.reshape(-1)]] = True
+    return batch_location(whole, shape)
+
+
 # --- causes -------------------------------------------------------------------------------------------------
 
 
-def _cause(problem, conditioning: Conditioning, flagged: np.ndarray, nearly: bool) -> str:
+def _cause(problem, conditioning: Conditioning, flagged: np.ndarray, where: str, nearly: bool) -> str:
     """Why the first flagged problem's rotation is not fixed (`nearly`: not well fixed): one side's features, the
-    weights, a mirror, or the cross-covariance itself."""
+    weights, a mirror, or the cross-covariance itself; `where` names that problem."""
     index = tuple(int(i) for i in np.argwhere(flagged)[0]) if flagged.ndim else ()
-    where = batch_location(flagged, problem.batch_shape)
     m = problem.moments
     s = conditioning.singular_values[index]
     almost = "nearly " if nearly else ""

@@ -16,12 +16,13 @@ from typing import Any, Literal
 import numpy as np
 
 from . import backend
-from .conditioning import OnDegenerate, require_determined
+from .conditioning import OnDegenerate, check_determined, require_determined
 from .errors import (
     DegenerateInputError,
     EstimatorContractError,
     EstimatorError,
     EstimatorShapeError,
+    IllConditionedWarning,
     InvalidInputError,
     PluginUnavailableError,
 )
@@ -94,7 +95,7 @@ class Estimator:
             T = kernels.estimate(self.kernel, model_points, measured_points, model_directions, measured_directions,
                                  point_weights, direction_weights)  # fmt: skip
             if T is not None:
-                T = self._completed(kernels, T)
+                T = self._completed(kernels, T, on_degenerate)
                 if T is not None:
                     return T
                 kernels = None  # the kernel has seen these arrays and left them: the numpy path answers
@@ -107,26 +108,37 @@ class Estimator:
             direction_weights=direction_weights,
         )
         if kernels is not None:
-            T = self._completed(kernels, kernels.estimate_problem(self.kernel, problem))
+            T = self._completed(kernels, kernels.estimate_problem(self.kernel, problem), on_degenerate)
             if T is not None:
                 return T
         require_determined(problem, on_degenerate)
         return self.solve(problem)
 
-    def _completed(self, kernels, outcome) -> np.ndarray | None:
+    def _completed(self, kernels, outcome, on_degenerate: OnDegenerate) -> np.ndarray | None:
         """The compiled path's answer, with the numpy path's answers to any problems it left; None where the numpy
-        path must answer the whole call: a single deferred problem, or deferred ones that are not solvable alone."""
+        path must answer the whole call: a single deferred problem, or deferred ones it would name by their index
+        in the deferred problems alone (invalid input, a method's own refusal).
+
+        The kernel answers only problems it vouches for, so the deferred ones hold every problem the numpy path
+        would refuse or warn about: their conditioning, named and counted in the whole batch, says what the whole
+        call would, and the problems the kernel answered keep the bits of their single calls (docs/design.md,
+        Sec. 13)."""
         if isinstance(outcome, np.ndarray):
             return outcome
         if outcome is kernels.DEFERRED:
             return None
         try:
             problem = self._validated(**outcome.arguments)
-            require_determined(problem, "raise")
-        except (InvalidInputError, DegenerateInputError):
-            # An error or warning names a problem by its index in the whole batch: the whole call raises it.
+            warning = check_determined(problem, on_degenerate, within=(outcome.batch_shape, outcome.deferred))
+        except InvalidInputError:  # from validation or the moments, which check the points for NaN
             return None
-        return outcome.completed(self.solve(problem))
+        try:
+            answers = self.solve(problem)
+        except (InvalidInputError, DegenerateInputError):
+            return None  # the numpy path issues the warning, then this refusal, for the whole batch
+        if warning:
+            warnings.warn(warning, IllConditionedWarning, stacklevel=3)
+        return outcome.completed(answers)
 
     def _validated(self, model_points, measured_points, **features) -> Problem:
         return validate(

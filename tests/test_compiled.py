@@ -383,3 +383,73 @@ def test_without_numba_the_numpy_path_runs_with_a_warning_or_an_explicit_error()
     explicit = _python(code, RIGIDBENCH_BACKEND="compiled")
     assert "the compiled backend needs numba" in explicit.stderr
     assert "unknown backend 'gpu'" in _python("import estimators", RIGIDBENCH_BACKEND="gpu").stderr
+
+
+def _partly_deferred(rng, shape: tuple[int, ...], odd: dict, directions: bool = False) -> dict:
+    """Well-conditioned problems of a batch, but for the problems at the indices of `odd` (index -> model points),
+    which the kernel leaves to the numpy path."""
+    model = rng.uniform(-1, 1, (*shape, 12, 3))
+    for index, points in odd.items():
+        model[index] = points
+    R = random_rotations(rng, shape)
+    inputs = {"model_points": model, "measured_points": model @ np.swapaxes(R, -1, -2) + 1.0}
+    if directions:
+        inputs["model_directions"], inputs["measured_directions"] = _directions(rng, R, 2)
+        for index in odd:  # two parallel directions: they fix nothing on their own
+            inputs["model_directions"][index] = inputs["model_directions"][index][0]
+            inputs["measured_directions"][index] = inputs["measured_directions"][index][0]
+    return inputs
+
+
+def _deferred(name: str, inputs: dict) -> list:
+    outcome = compiled.estimate(METHODS.index(name), *_arguments(inputs))
+    assert isinstance(outcome, compiled.Partial), "not a partly deferred batch"
+    return [tuple(int(i) for i in np.unravel_index(k, outcome.batch_shape)) for k in outcome.deferred]
+
+
+@pytest.mark.parametrize("on_degenerate", ["raise", "warn"])
+def test_a_methods_own_refusal_in_a_partly_deferred_batch_names_its_index_in_the_whole_batch(rng, on_degenerate):
+    line = np.outer(np.linspace(-1, 1, 12), [1.0, 2, 3])
+    cases = {
+        # fixed by the data to about 2e-8 rad, but M^T M squares their condition number past the method's limit
+        "horn-orthonormal": ({}, line + 3e-3 * rng.standard_normal(line.shape)),
+        # collinear points and parallel directions: the joint problem is fixed, neither separate one
+        "faugeras-hebert": ({"directions": True}, line),
+    }
+    for name, (options, points) in cases.items():
+        inputs = _partly_deferred(rng, (4,), {2: points}, **options)
+        assert _deferred(name, inputs) == [(2,)]
+        outcome = _outcome(name, inputs, on_degenerate)
+        with backend.use("numpy"):
+            reference = _outcome(name, inputs, on_degenerate)
+        assert outcome[0] == reference[0] == "DegenerateInputError", name
+        assert outcome[1] == reference[1] and outcome[1].startswith("problem (2,) of a batch of shape (4,): ")
+        assert outcome[2] == reference[2] == []
+
+
+@pytest.mark.parametrize("on_degenerate", ["raise", "warn"])
+@pytest.mark.parametrize("name", METHODS)
+def test_a_warn_batch_answers_its_well_conditioned_problems_as_their_single_calls(rng, name, on_degenerate):
+    # Nearly collinear problems, fixed only to about 1e-4 rad, at (1, 2) and (2, 0) of a (3, 4) batch.
+    ill = {}
+    for index in ((1, 2), (2, 0)):
+        ill[index] = np.outer(np.linspace(-1, 1, 12), [1.0, 0, 0])
+        ill[index][:, 1:] += 1e-5 * rng.standard_normal((12, 2))
+    inputs = _partly_deferred(rng, (3, 4), ill)
+    assert _deferred(name, inputs) == list(ill)
+    outcome = _outcome(name, inputs, on_degenerate)
+    with backend.use("numpy"):
+        reference = _outcome(name, inputs, on_degenerate)
+    assert outcome[0] == reference[0] and outcome[2] == reference[2]
+    if outcome[0] != "answer":  # refused (on_degenerate="raise", or horn-orthonormal, which cannot resolve these)
+        assert outcome[1] == reference[1] and outcome[1].startswith("problem (1, 2) of a batch of shape (3, 4): ")
+        return
+    assert len(outcome[2]) == 1 and outcome[2][0].startswith("2 of 12 problems: problem (1, 2) of a batch of shape")
+    _agree(outcome[1], reference[1], inputs)
+    for index in np.ndindex(3, 4):
+        single = {k: v[index] for k, v in inputs.items()}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", estimators.IllConditionedWarning)
+            np.testing.assert_array_equal(
+                outcome[1][index], estimators.get(name).estimate(**single, on_degenerate="warn")
+            )
