@@ -151,6 +151,7 @@ def _trusts_nearly_parallel_directions(m):
 
 def test_kit_catches_a_separate_solve_that_trusts_nearly_parallel_directions():
     flags = {"supports_directions": True, "joint_optimum": False, "takes": "moments"}
-    estimator = as_estimator(_trusts_nearly_parallel_directions, "trusting", origin="t", reference="t", summary="t", **flags)
+    labels = {"origin": "test", "reference": "test", "summary": "test"}
+    estimator = as_estimator(_trusts_nearly_parallel_directions, "trusting", **labels, **flags)
     failed = {r.check for r in run_checks(estimator) if not r.passed}
     assert failed == {"check_does_not_trust_nearly_parallel_directions"}
