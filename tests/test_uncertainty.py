@@ -526,6 +526,67 @@ BAD_INPUT = {  # id: (change to a good input, error, what the message must say)
         InvalidInputError,
         "must be a rotation",
     ),
+    "transposed-transform": (
+        lambda p: p.update(transform=p["transform"].T),
+        InvalidInputError,
+        r"transform's bottom row must be \(0, 0, 0, 1\); got .* \(it looks transposed",
+    ),
+    "bottom-row-in-batch": (
+        lambda p: p.update(
+            transform=np.stack([p["transform"], p["transform"] @ np.diag([1.0, 1, 1, 2]), p["transform"]])
+        ),
+        InvalidInputError,
+        r"problem \(1,\) of a batch of shape \(3,\): transform's bottom row must be \(0, 0, 0, 1\); got "
+        r"\(0\.0, 0\.0, 0\.0, 2\.0\)$",
+    ),
+    "rotation-in-batch": (
+        lambda p: p.update(
+            transform=np.stack([p["transform"]] * 2 + [np.diag([1.0, 1, 1 + 2e-6, 1]) @ p["transform"]])
+        ),
+        InvalidInputError,
+        r"problem \(2,\) of a batch of shape \(3,\): transform's upper-left 3x3 must be a rotation",
+    ),
+    "nan-transform-in-batch": (
+        lambda p: p.update(transform=np.stack([p["transform"], np.full((4, 4), np.nan)])),
+        InvalidInputError,
+        r"problem \(1,\) of a batch of shape \(2,\): transform contains NaN",
+    ),
+    "complex-transform": (
+        lambda p: p.update(transform=p["transform"].astype(complex)),
+        InvalidInputError,
+        "transform must hold real numbers; got dtype complex128",
+    ),
+    "masked-transform": (
+        lambda p: p.update(transform=np.ma.masked_equal(p["transform"], 1.0)),
+        InvalidInputError,
+        "transform must not have masked entries",
+    ),
+    "ragged-transform": (
+        lambda p: p.update(transform=[[1.0, 0, 0, 0], [0, 1, 0], [0, 0, 1, 0], [0, 0, 0, 1]]),
+        InvalidInputError,
+        "transform could not be read as an array",
+    ),
+    "complex-sigma": (
+        lambda p: p.update(point_sigma=0.5 + 0j),
+        InvalidInputError,
+        "point_sigma must hold real numbers; got dtype complex128",
+    ),
+    "complex-sigma-per-axis": (
+        lambda p: p.update(direction_sigma=np.array([0.1, 0.2, 0.3]) + 1e-3j),
+        InvalidInputError,
+        "direction_sigma must hold real numbers",
+    ),
+    "text-sigma": (lambda p: p.update(point_sigma="0.5"), InvalidInputError, "point_sigma must hold real numbers"),
+    "complex-weights": (
+        lambda p: p.update(point_weights=np.ones(10, dtype=complex)),
+        InvalidInputError,
+        "point_weights must hold real numbers",
+    ),
+    "weights-batch-does-not-broadcast": (
+        lambda p: p.update(model_points=np.stack([p["model_points"]] * 3), point_weights=np.ones((2, 10))),
+        InvalidInputError,
+        r"point_weights of shape \(2, 10\) do not broadcast to the batch shape \(3,\)",
+    ),
     "zero-weights": (lambda p: p.update(point_weights=np.zeros(10)), InvalidInputError, "point_weights are all zero"),
     "negative-weight": (
         lambda p: p.update(point_weights=-np.ones(10)),
@@ -546,7 +607,7 @@ BAD_INPUT = {  # id: (change to a good input, error, what the message must say)
     "collinear": (
         lambda p: p.update(model_points=COLLINEAR, model_directions=None),
         DegenerateInputError,
-        "points on one line and no direction off it",
+        r"the features leave a rotation unconstrained \(points on one line",
     ),
     "collinear-far-from-origin": (
         lambda p: p.update(model_points=COLLINEAR + 1e6, model_directions=None),
@@ -557,6 +618,11 @@ BAD_INPUT = {  # id: (change to a good input, error, what the message must say)
         lambda p: p.update(model_points=COLLINEAR, model_directions=_unit(COLLINEAR[-1:])),
         DegenerateInputError,
         "points on one line",
+    ),
+    "no-points": (
+        lambda p: p.update(model_points=np.zeros((0, 3))),
+        DegenerateInputError,
+        "no point has a positive weight, so nothing fixes the translation",
     ),
     "coincident": (
         lambda p: p.update(model_points=np.ones((5, 3)), model_directions=None),
@@ -583,6 +649,42 @@ def test_collinear_points_with_a_direction_off_their_line_are_determined(good):
     _assert_close(cov, expected, 2 * _rounding(H, noise, _n_features(inputs)))
 
 
-def test_pose_standard_deviations_reject_a_covariance_of_the_wrong_shape(good):
-    with pytest.raises(InvalidInputError, match=r"covariance must have shape \(\.\.\., 6, 6\); got \(3, 3\)"):
-        pose_standard_deviations(np.eye(3), good["transform"])
+POSE_BAD_INPUT = {  # id: (covariance, transform) from a good pair, what the message must say
+    "covariance-shape": (lambda c, T: (c[:3, :3], T), r"covariance must have shape \(\.\.\., 6, 6\); got \(3, 3\)"),
+    "batches-do-not-broadcast": (
+        lambda c, T: (np.stack([c] * 3), np.stack([T] * 2)),
+        r"do not broadcast: covariance \(3, 6, 6\), transform \(2, 4, 4\)",
+    ),
+    "complex-covariance": (lambda c, T: (c.astype(complex), T), "covariance must hold real numbers"),
+    "nan-covariance-in-batch": (
+        lambda c, T: (np.stack([c, np.full((6, 6), np.nan)]), T),
+        r"problem \(1,\) of a batch of shape \(2,\): covariance contains NaN",
+    ),
+    "negative-variance": (lambda c, T: (c - 2 * np.diag(np.diag(c)), T), "covariance has a negative variance"),
+    "transposed-transform": (lambda c, T: (c, T.T), "transform's bottom row must be"),
+    "complex-transform": (lambda c, T: (c, T.astype(complex)), "transform must hold real numbers"),
+}
+
+
+@pytest.mark.parametrize(("change", "message"), list(POSE_BAD_INPUT.values()), ids=list(POSE_BAD_INPUT))
+def test_pose_standard_deviations_reject_bad_input(good, change, message):
+    T = good["transform"]
+    with pytest.raises(InvalidInputError, match=message):
+        pose_standard_deviations(*change(covariance(good["model_points"], T), T))
+
+
+@pytest.mark.parametrize("batched", ["covariance", "transform"])
+def test_pose_standard_deviations_broadcast_a_shared_covariance_or_transform(rng, batched):
+    # A covariance shared by several transforms, or the reverse: each row is that pair's single call.
+    T = homogeneous(random_rotations(rng, (3,)), rng.uniform(-1, 1, (3, 3)))
+    cov = covariance(rng.uniform(-1, 1, (3, 8, 3)), T)
+    pairs = [(cov[i], T[0]) for i in range(3)] if batched == "covariance" else [(cov[0], T[i]) for i in range(3)]
+    shared = pose_standard_deviations(cov, T[0]) if batched == "covariance" else pose_standard_deviations(cov[0], T)
+    single = np.array([pose_standard_deviations(c, t) for c, t in pairs])
+    np.testing.assert_array_equal(shared[:, :3], single[:, :3])  # square roots of the diagonal: exact operations
+    # theta's variance u^T C u sums nine products in an order the batched and single einsum calls may choose
+    # differently: gamma_9 relative to sum |u_i C_ij u_j|, halved by the square root, plus its rounding.
+    u = np.array([_unit(rotation_to_quaternion(t[:3, :3])[:3]) for _, t in pairs])
+    blocks = np.array([c[:3, :3] for c, _ in pairs])
+    spread = np.einsum("ki,kij,kj->k", np.abs(u), np.abs(blocks), np.abs(u)) / np.einsum("ki,kij,kj->k", u, blocks, u)
+    np.testing.assert_allclose(shared[:, 3], single[:, 3], rtol=(9 * spread.max() / 2 + 1) * EPS, atol=0)
