@@ -21,12 +21,13 @@ diag(H_r, W I) with W = sum b, so with v_j = R (p0_j - c0)
 
 N_rr = sum b^2 [v]x^T S_p [v]x + sum a^2 [n]x^T S_n [n]x; x = A x_c, A = [[I, 0], [[R c0]x, I]], maps it back to
 the given origin exactly. Each of these sums is carried as a mantissa of order one times a power of two: the
-coordinates about the moments' reference point (Sec. 8) divided by a power of two at least their extent, the
-weights and the sigmas by powers of two at most their largest, each sum by a power of two near its largest entry.
-Scaling by powers of two is exact, so any scale of coordinates, weights or noise computes the same mantissas, and
-a weight of 1e200 beside weights of 1, whose square and whose lever's square leave double precision, is carried
-by the exponents. Nothing overflows or underflows except a term negligible beside another, and a covariance
-outside double precision's range is refused, not returned as infinity or zero.
+coordinates about the moments' reference point (Sec. 8), the weights and the sigmas each divided by the power of
+two just above their extent or largest value, each sum by the power of two just above its largest entry.
+Scaling by powers of two is exact, so scaling the coordinates, weights or noise by one changes only exponents,
+any other scale computes as at unit scale, and a weight of 1e200 beside weights of 1, whose square and whose
+lever's square leave double precision, is carried by the exponents. Nothing overflows or underflows except a
+term negligible beside another, and a covariance outside double precision's range is refused, not returned as
+infinity or zero.
 """
 
 import numpy as np
@@ -285,7 +286,8 @@ def _require_representable(out: np.ndarray, blocks, batch: tuple[int, ...]) -> N
         present = first[first > -np.inf]
         raise InvalidInputError(
             f"{batch_location(bad, batch)}the covariance lies outside double precision's range: its variances "
-            f"reach 1e{present.min():.0f} to 1e{present.max():.0f}; give the coordinates and sigmas in other units"
+            f"span about 1e{round(present.min())} to 1e{round(present.max())}, normal doubles "
+            f"{np.finfo(float).tiny:.2g} to {np.finfo(float).max:.2g}; give the coordinates and sigmas in other units"
         )
 
 

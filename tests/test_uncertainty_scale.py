@@ -183,9 +183,10 @@ class Exact:
 
         The implementation's sums are of positive semidefinite terms in a frame where everything is of order one
         (powers of two exactly; centring about the reference point and the centroid costs a few eps), so each errs
-        by gamma_n relative, up to the noise's anisotropy; the sandwich H_r^-1 N H_r^-1 turns a relative error d of
-        H_r and N into at most 3 cond(H_r)^2 d normwise (docs/design.md, Sec. 15), read entrywise through the
-        centroid-frame blocks' conditions, and the shift to the given origin amplifies it where it cancels: by
+        by gamma_n relative (Higham 2002, Sec. 3.1), up to the noise's anisotropy; the sandwich H_r^-1 N H_r^-1
+        turns relative errors d of H_r and N into at most (2 cond(H_r) + cond(H_r)^2) d <= 3 cond(H_r)^2 d
+        normwise, and |C_ij| <= sqrt(C_ii C_jj) reads a normwise error of a centroid-frame block entrywise through
+        that block's condition. The shift to the given origin amplifies it where it cancels: by
         g_i = (sum_k |A_ik| sqrt(C_c,kk))^2 / C_ii.
         """
         C_c = self.centred
