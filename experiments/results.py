@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .cellstore import code_sha256
+from .cellstore import code_sha256, estimator_sources
 from .config import Experiment, Output, build_experiment
 from .paths import PAPER_DIR, RESULTS_DIR
 
@@ -217,16 +217,11 @@ def provenance(experiment: Experiment, files: Mapping[str, str], out_dir: Path |
 def _estimator_sources(experiment: Experiment) -> dict[str, dict[str, str]]:
     """Where each estimator of the experiment comes from: its package and version, and its registration."""
     import estimators
+    from estimators.registry import historical_names
 
     names = estimators.names() if experiment.estimators == "all" else experiment.estimators
-    sources = {}
-    for name in names:
-        try:
-            estimator = estimators.get(name)
-        except KeyError:
-            continue
-        sources[name] = {"package": estimator.package, "version": estimator.version, "origin": estimator.origin}
-    return sources
+    known = set(estimators.names()) | set(historical_names())
+    return estimator_sources([name for name in names if name in known])
 
 
 def _backend() -> str:
@@ -274,28 +269,43 @@ def _read_csv(path: Path) -> pd.DataFrame:
 
 
 def published_by_this_code(folder: Path, experiment: Experiment) -> bool:
-    """Whether `folder` holds a whole result set of this config made by this code (what `--resume` skips)."""
+    """Whether `folder` holds a whole result set of this config made by this code and these estimators, at their
+    versions (what `--resume` skips): the identity a stored cell carries (docs/design.md, Sec. 16)."""
     try:
-        check_provenance(folder, experiment)
-        record = json.loads((folder / provenance_name(experiment)).read_text())
-    except (MissingResultError, UncomparableError):
+        record = check_provenance(folder, experiment)
+    except UncomparableError:
         return False
-    return record.get("code_sha256") == code_sha256()
+    return record.get("code_sha256") == code_sha256() and record.get("estimators") == _estimator_sources(experiment)
 
 
-def check_provenance(folder: Path, experiment: Experiment) -> None:
-    """The set in `folder` was made from this config, and each of its files is the one its provenance records:
-    a table edited by hand, or a set mixed from two runs, is refused rather than compared."""
-    path = folder / provenance_name(experiment)
-    if not path.is_file():
-        raise MissingResultError(f"{path} is missing: regenerate the {experiment.name} results with `rigidbench run`")
+def read_provenance(path: Path) -> dict[str, Any]:
+    """A provenance record, refused (UncomparableError naming the file) unless it is a JSON object whose config
+    hash is a string and whose file hashes map names to strings."""
     try:
         record = json.loads(path.read_text())
-        config_sha256, hashes = record["config_sha256"], record["files"]
-    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
+    except (OSError, ValueError, RecursionError) as error:
         raise UncomparableError(
             f"{path} is not a readable provenance record ({type(error).__name__}: {error})"
         ) from None
+    if not isinstance(record, dict):
+        why = f"a JSON {type(record).__name__}, not an object"
+    elif not isinstance(record.get("config_sha256"), str):
+        why = "its config_sha256 is missing or not a string"
+    elif not isinstance(files := record.get("files"), dict) or not all(isinstance(h, str) for h in files.values()):
+        why = "its files are missing or not a mapping of file names to sha256 strings"
+    else:
+        return record
+    raise UncomparableError(f"{path} is not a readable provenance record: {why}; regenerate it with `rigidbench run`")
+
+
+def check_provenance(folder: Path, experiment: Experiment) -> dict[str, Any]:
+    """The set in `folder` was made from this config, and each of its files is the one its provenance records:
+    a table edited by hand, or a set mixed from two runs, is refused rather than compared. Returns the record."""
+    path = folder / provenance_name(experiment)
+    if not path.is_file():
+        raise MissingResultError(f"{path} is missing: regenerate the {experiment.name} results with `rigidbench run`")
+    record = read_provenance(path)
+    config_sha256, hashes = record["config_sha256"], record["files"]
     if config_sha256 != experiment.digest:
         raise UncomparableError(
             f"{path}: the results in {folder} were made from another {experiment.name} config than the one "
@@ -311,6 +321,7 @@ def check_provenance(folder: Path, experiment: Experiment) -> None:
                 f"{file} is not the file its provenance {path.name} records: it was changed after it was written, "
                 f"or the set mixes two runs; regenerate the {experiment.name} results with `rigidbench run`"
             )
+    return record
 
 
 @dataclass(frozen=True)
@@ -396,9 +407,12 @@ def recorded_experiments(folder: Path) -> list[Experiment]:
         raise UncomparableError(f"{folder} is not a results folder (it does not exist or is not a folder)")
     experiments = []
     for path in sorted(Path(folder).glob("*.provenance.json")):
+        config = read_provenance(path).get("config")
+        if not isinstance(config, dict):
+            raise UncomparableError(f"{path} is not a readable provenance record: it records no config")
         try:
-            experiments.append(build_experiment(json.loads(path.read_text())["config"], path))
-        except (OSError, ValueError, KeyError) as error:
+            experiments.append(build_experiment(config, path))
+        except ValueError as error:  # a ConfigError naming the file and key
             raise UncomparableError(f"{path} is not a readable provenance record ({error})") from None
     return experiments
 

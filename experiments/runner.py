@@ -11,12 +11,12 @@ from tqdm import tqdm
 import estimators
 from estimators.registry import historical_names
 
-from .cellstore import CellStore
+from .cellstore import CellStore, column_problem, round_trip
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
 from .executors import InProcess, OnDask
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
-from .results import csv_text, published_by_this_code, result_set
+from .results import csv_text, provenance_name, published_by_this_code, result_set
 from .resultset import check_writable_folder, publish
 
 
@@ -79,11 +79,15 @@ def tables(
                 failures[outcome.key] = outcome.error
                 print(f"{experiment.name}: cell {outcome.key} failed: {outcome.described}", file=sys.stderr)
             else:
-                _check_columns(kind, outcome.key, outcome.tables)
-                done[outcome.key] = outcome.tables
+                # The stored form, whether stored or not: a resumed run publishes the same bytes (Sec. 16).
+                cell = round_trip(outcome.tables, f"a {kind.name} cell {outcome.key}")
+                problem = column_problem(kind.tables, cell)
+                if problem is not None:
+                    raise RuntimeError(f"a {kind.name} cell {outcome.key} is malformed: {problem}")
+                done[outcome.key] = cell
                 counts.computed += 1
                 if store is not None:
-                    store.save(outcome.key, outcome.tables)
+                    store.save(outcome.key, cell)
             bar.update(1)
             pending = len(keys) - len(done) - len(failures)
             bar.set_postfix(running=min(pending, parallelism), failed=len(failures), refresh=False)
@@ -96,12 +100,14 @@ def tables(
     return {role: pd.DataFrame(rows[role], columns=list(columns)) for role, columns in kind.tables.items()}
 
 
-def _check_columns(kind, key: tuple, cell_tables: dict[str, list[dict]]) -> None:
-    for role, part in cell_tables.items():
-        for row in part:
-            if set(row) != set(kind.tables[role]):
-                raise RuntimeError(f"a {kind.name} cell {key} wrote {role} columns {sorted(row)}; the kind "
-                                   f"declares {sorted(kind.tables[role])}")  # fmt: skip
+def checked_store(experiment: Experiment, names: list[str], out_dir: Path) -> CellStore:
+    """The experiment's cell store, once its result files and its cells are known to be writable into `out_dir`:
+    checked before any cell is computed (docs/design.md, Sec. 12)."""
+    files = [output.file for output in experiment.outputs.values()] + [provenance_name(experiment)]
+    check_writable_folder(out_dir, files)
+    store = CellStore(out_dir, experiment, names)
+    store.check()
+    return store
 
 
 def run(
@@ -119,13 +125,12 @@ def run(
     `data_dir` (see `datasets.data_dir`) and raise MissingDataError, naming what is missing and where to get it,
     when they are not there.
     """
-    check_writable_folder(out_dir)
     names = estimator_names(experiment)
+    store = checked_store(experiment, names, out_dir)
     if resume and published_by_this_code(out_dir, experiment):
         if counts is not None:
             counts.resumed += len(experiment.kind_spec.run_module().cells(experiment, names))
         return []  # the whole set is there already
-    store = CellStore(out_dir, experiment, names)
     results = tables(experiment, names, data_dir, executor, store, resume, counts)
     files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
     written = publish(out_dir, result_set(experiment, files, out_dir))
@@ -152,7 +157,9 @@ def reproduce(
         paper_dir = PAPER_DIR if out_dir.resolve() == RESULTS_DIR else out_dir / "paper"
     experiments = all_configs(config_dir) if experiments is None else experiments
     check_writable_folder(out_dir)
-    check_writable_folder(paper_dir)
+    check_writable_folder(paper_dir, what="--paper")
+    for experiment in experiments:  # every output path, before the first experiment's cells
+        checked_store(experiment, estimator_names(experiment), out_dir)
     written, skipped = [], []
     for experiment in tqdm(experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=None):
         try:

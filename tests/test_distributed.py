@@ -101,7 +101,7 @@ def _retried_if_the_code_changes(attempt: Callable[[Path], None], folder: Path, 
 
 
 def _stored(out: Path) -> list[Path]:
-    return sorted((out / STORE).glob("*/*/*.pkl"))
+    return sorted((out / STORE).glob("*/*/*.json"))
 
 
 def _wait_for(condition: Callable[[], Any], what: str, process: subprocess.Popen | None = None) -> Any:
