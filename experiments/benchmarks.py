@@ -20,6 +20,10 @@ from .markdown import table as markdown_table
 BUILT_INS = tuple(builtin_names())
 
 
+class BenchmarkFileError(ValueError):
+    """A pytest-benchmark JSON file that cannot be read, or lacks what the tables need; the message names it."""
+
+
 class Subject:
     """What the benchmarks beside the estimators time: the names tests/benchmarks records and the report reads."""
 
@@ -48,18 +52,32 @@ NOISE_BAND = 0.30
 """bench-compare flags a benchmark whose time relative to its run's reference grew by more than this."""
 
 
+def _document(path: Path) -> dict:
+    try:
+        document = json.loads(Path(path).read_text())
+    except (OSError, ValueError, RecursionError) as error:
+        raise BenchmarkFileError(f"{path} is not a readable pytest-benchmark JSON file ({error})") from None
+    if not isinstance(document, dict):
+        raise BenchmarkFileError(f"{path} is not a pytest-benchmark JSON file: it holds no JSON object")
+    return document
+
+
 def load(path: Path) -> tuple[pd.DataFrame, dict]:
     """(one row per benchmark: scenario, n, subject, problems, median_s, per_problem_s; machine info)."""
-    document = json.loads(Path(path).read_text())
+    document = _document(path)
     rows = []
-    for bench in document["benchmarks"]:
-        info = bench["extra_info"]
-        rows.append({
-            "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
-            "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
-            **_median_interval(bench["stats"], info["problems"]),
-            "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
-        })  # fmt: skip
+    try:
+        for bench in document["benchmarks"]:
+            info = bench["extra_info"]
+            rows.append({
+                "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
+                "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
+                **_median_interval(bench["stats"], info["problems"]),
+                "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
+            })  # fmt: skip
+    except (KeyError, TypeError) as error:  # the document's structure, not this code: the benchmarks record these
+        raise BenchmarkFileError(f"{path} lacks what the benchmark tables need ({type(error).__name__}: {error}); "
+                                 "give the JSON of a `make bench` run") from None  # fmt: skip
     return pd.DataFrame(rows), document.get("machine_info", {})
 
 
@@ -361,13 +379,16 @@ def slim(document: dict) -> dict:
 
 def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None = None) -> list[Path]:
     """results/benchmarks.md from a pytest-benchmark run, and optionally its slimmed JSON to commit."""
-    from .resultset import write_atomically
+    from .resultset import check_writable_folder, write_atomically
 
+    for path, option in ((markdown_path, "--out"), (summary_path, "--summary")):
+        if path is not None:
+            check_writable_folder(Path(path).parent, [Path(path).name], what=f"{option} {path}: its folder")
     frame, machine = load(json_path)
-    write_atomically(markdown_path, render(frame, machine, json.loads(Path(json_path).read_text())))
+    write_atomically(markdown_path, render(frame, machine, _document(json_path)))
     written = [markdown_path]
     if summary_path is not None:
-        document = slim(json.loads(Path(json_path).read_text()))
+        document = slim(_document(json_path))
         write_atomically(summary_path, json.dumps(document, indent=1, sort_keys=True) + "\n")
         written.append(summary_path)
     return written

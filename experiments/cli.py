@@ -31,7 +31,20 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+class UnknownEstimatorError(KeyError):
+    """A name given on the command line that no estimator is registered as (a KeyError, as the registry's)."""
+
+
+def _known(names: Sequence[str]) -> None:
+    registered = estimators.names() + historical_names()
+    for name in names:
+        if name not in registered:
+            raise UnknownEstimatorError(f"no estimator named {name!r}; available: {', '.join(estimators.names())} "
+                                        f"(historical variants: {', '.join(historical_names())})")  # fmt: skip
+
+
 def _check(args: argparse.Namespace) -> int:
+    _known(args.names)
     selected = args.names or estimators.names()
     failed, not_run = [], 0
     for name in selected:
@@ -156,6 +169,7 @@ def _diff(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from .evaluate import AGAINST, CONFIGS, evaluate
 
+    _known([args.name])
     against, configs = tuple(args.against or AGAINST), tuple(args.experiments or CONFIGS)
     result = evaluate(args.name, args.out, against, configs, data_dir=args.data_dir)
     for path in result.files:
@@ -205,11 +219,17 @@ DEFAULT_OUT = Path("rigidbench-results")
 DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shared/data beside the project)"
 
 
+def _workers(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"the number of workers is a whole number of at least 1, not {text!r}")
+    return int(text)
+
+
 def _cell_options(command: argparse.ArgumentParser) -> None:
     where = command.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=int,
+        type=_workers,
         default=None,
         metavar="N",
         help="run the cells on a local Dask cluster of N worker processes (the distributed extra)",
@@ -304,6 +324,17 @@ EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experim
 """The optional dependency (extra) that provides each library a command may import."""
 
 
+def user_errors() -> tuple[type[BaseException], ...]:
+    """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
+    a bug in the code and keeps its traceback (exit 1)."""
+    from . import benchmarks, config, datasets, executors, results, resultset, scans
+
+    return (UnknownEstimatorError, config.ConfigError, resultset.OutputFolderError, results.UncomparableError,
+            executors.SchedulerUnreachableError, datasets.MissingDataError, datasets.DatasetError,
+            scans.ScanFormatError, benchmarks.BenchmarkFileError, estimators.InvalidInputError,
+            estimators.DegenerateInputError)  # fmt: skip
+
+
 def _terminate(number: int, _frame) -> None:
     # SIGTERM as an exception, so that a killed run cleans up its temporary files as an interrupted one does.
     raise SystemExit(128 + number)
@@ -326,11 +357,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         traceback.print_exception(error, file=sys.stderr)
         print(f"rigidbench: {error}", file=sys.stderr)
         return 3
-    except KeyError as error:  # unknown estimator: the message lists the available ones
-        print(f"rigidbench: {error.args[0]}", file=sys.stderr)
-        return 2
-    except ValueError as error:  # config errors and invalid inputs carry a message meant for the user
-        print(f"rigidbench: {error}", file=sys.stderr)
+    except Exception as error:
+        if not isinstance(error, user_errors()):
+            raise
+        print(f"rigidbench: {error.args[0] if isinstance(error, KeyError) else error}", file=sys.stderr)
         return 2
     finally:
         if in_main_thread:

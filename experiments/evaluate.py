@@ -19,6 +19,7 @@ from .datasets import MissingDataError
 from .markdown import table as markdown_table
 from .paths import CONFIG_DIR, RESULTS_DIR
 from .results import UncomparableError, diff_table
+from .resultset import check_writable_folder
 from .runner import run
 
 AGAINST = ("dq", "arun-svd")
@@ -52,6 +53,7 @@ def evaluate(
     from .report import write_report
 
     estimator = estimators.get(name)  # an unknown name lists the registered ones
+    check_writable_folder(out_dir / "paper", what="the report card's folder")  # before any experiment runs
     names = [name, *(n for n in against if n != name)]
     checks = run_checks(estimator)
     experiments, skipped, files, reproduced = [], [], [], {}

@@ -15,9 +15,15 @@ from typing import Any
 from .config import Experiment
 from .datasets import MissingDataError
 
+CONNECT_TIMEOUT_S = 5
+"""How long `--scheduler` waits for the scheduler to answer: a wrong address fails fast, with a named error."""
 RETRIES = 2
 """A cell whose worker dies is rerun by the scheduler; a cell that raises is retried this many times too (an
 estimator's error raises again and is then reported)."""
+
+
+class SchedulerUnreachableError(ConnectionError):
+    """No Dask scheduler answers at the address given (`--scheduler`), or the address is not one."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,19 @@ def dask_executor(workers: int | None = None, scheduler: str | None = None) -> I
             ))  # fmt: skip
             client = stack.enter_context(distributed.Client(cluster))
         else:
-            client = stack.enter_context(distributed.Client(scheduler, timeout="30s"))
+            client = stack.enter_context(_connected(distributed, scheduler))
 
         yield OnDask(client, distributed)
+
+
+def _connected(distributed: Any, scheduler: str) -> Any:
+    """A client of the scheduler at `scheduler`, or SchedulerUnreachableError within CONNECT_TIMEOUT_S."""
+    try:
+        # An unknown scheme would otherwise fail only after the timeout, with an AssertionError.
+        distributed.comm.registry.get_backend(distributed.comm.parse_address(scheduler)[0])
+        return distributed.Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, ValueError) as error:
+        raise SchedulerUnreachableError(
+            f"no Dask scheduler reachable at --scheduler {scheduler} ({error}); start one with `dask scheduler` and "
+            "give the address it prints, or run in-process (no --scheduler) or on local workers (--workers N)"
+        ) from None

@@ -19,7 +19,7 @@ from .markdown import table as markdown_table
 from .models import feeder
 from .paths import CONFIG_DIR
 from .results import recorded_experiments
-from .resultset import publish
+from .resultset import check_writable_folder, publish
 
 REPORT = "report.md"
 
@@ -240,6 +240,8 @@ def write_report(
     out = Path(out) if out is not None else Path(paper_dir) / REPORT
     ctx = Context(results_dir, out.parent)
     experiments = experiments_in(results_dir)
+    figures = [experiment.figure for experiment in experiments if experiment.figure]
+    check_writable_folder(out.parent, [*figures, out.name], what=f"the report's folder (for {out.name})")
     files = {}
     for experiment in experiments:
         if experiment.figure:

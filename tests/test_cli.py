@@ -1,15 +1,19 @@
 """The `rigidbench` command line, including plugins installed as separate packages."""
 
+import contextlib
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from estimators.registry import builtin_names
-from experiments.cli import main
+from experiments.cli import UnknownEstimatorError, main
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILT_INS = builtin_names()
@@ -122,3 +126,141 @@ def test_list_shows_the_peer_plugins(capsys):
 def test_check_passes_for_each_peer(capsys, name):
     assert main(["check", name]) == 0
     assert "FAIL" not in capsys.readouterr().out
+
+
+# --- user errors, bugs and unusable output paths -------------------------------------------------------------
+
+TABLE3 = ROOT / "experiments" / "configs" / "table3.toml"
+
+
+@pytest.fixture
+def no_cells(monkeypatch):
+    """Fails the test if any cell is computed: the command must refuse first."""
+    from experiments import runner
+
+    monkeypatch.setattr(runner, "tables", lambda *_, **__: pytest.fail("a cell was computed before the refusal"))
+
+
+@contextlib.contextmanager
+def read_only(folder: Path) -> Iterator[None]:
+    """`folder` made unwritable: by its mode, and where that does not bind (root) by the immutable attribute."""
+    folder.chmod(0o555)
+    immutable = False
+    try:
+        if os.access(folder, os.W_OK):  # root: modes do not bind
+            immutable = (
+                shutil.which("chattr") is not None
+                and subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+            )
+            if not immutable:
+                pytest.skip("cannot make a folder read-only here (root, without chattr +i)")
+        yield
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", str(folder)], check=True)
+        folder.chmod(0o755)
+
+
+def test_an_unknown_estimator_is_a_named_key_error(tmp_path, capsys):
+    assert issubclass(UnknownEstimatorError, KeyError)  # what callers that caught the registry's KeyError see
+    assert main(["evaluate", "nope", "--out", str(tmp_path / "out")]) == 2
+    assert "no estimator named 'nope'; available: arun-svd" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("error", [KeyError("a bug"), ValueError("a bug"), TypeError("a bug")], ids=repr)
+def test_a_bug_in_the_code_keeps_its_traceback(error, tmp_path, monkeypatch):
+    # Not a user error: main lets it through, so the interpreter prints the traceback and exits 1.
+    from experiments import runner
+
+    def buggy(*_, **__):
+        raise error
+
+    monkeypatch.setattr(runner, "run", buggy)
+    with pytest.raises(type(error), match="a bug"):
+        main(["run", str(TABLE3), "--out", str(tmp_path / "out")])
+
+
+def test_a_bug_exits_1_with_a_traceback_from_the_command_line(tmp_path):
+    code = ("import sys; from experiments import cli, runner; "
+            "runner.run = lambda *_, **__: {}['not a user error']; sys.exit(cli.main(sys.argv[1:]))")  # fmt: skip
+    result = subprocess.run([sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert result.returncode == 1
+    assert "Traceback" in result.stderr and "KeyError: 'not a user error'" in result.stderr
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce"])
+def test_an_unwritable_out_is_refused_before_any_cell(command, no_cells, capsys):
+    given = [str(TABLE3)] if command == "run" else []
+    assert main([command, *given, "--out", "/proc/x"]) == 2
+    assert "--out /proc/x cannot be written (No such file or directory)" in capsys.readouterr().err
+
+
+def test_an_unwritable_paper_folder_is_refused_before_any_cell(tmp_path, no_cells, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--paper", "/proc/x"]) == 2
+    assert "--paper /proc/x cannot be written" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # the probe removes the folders it made
+
+
+def test_a_read_only_out_is_refused_before_any_cell(tmp_path, no_cells, capsys):
+    (tmp_path / "locked").mkdir()
+    with read_only(tmp_path / "locked"):
+        assert main(["run", str(TABLE3), "--out", str(tmp_path / "locked" / "out")]) == 2
+    assert f"--out {tmp_path / 'locked' / 'out'} cannot be written" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("resume", [False, True], ids=["fresh", "resume"])
+def test_a_read_only_cell_folder_inside_a_writable_out_is_refused_before_any_cell(resume, tmp_path, no_cells,
+                                                                                    capsys):  # fmt: skip
+    from experiments import config, runner
+    from experiments.cellstore import CellStore
+
+    experiment = config.load(TABLE3)
+    store = CellStore(tmp_path / "out", experiment, runner.estimator_names(experiment))
+    store.folder.mkdir(parents=True)
+    with read_only(store.folder):
+        code = main(["run", str(TABLE3), "--out", str(tmp_path / "out"), *(["--resume"] if resume else [])])
+    assert code == 2
+    assert f"the cell folder {store.folder} cannot be written" in capsys.readouterr().err
+
+
+def test_a_folder_where_a_result_file_goes_is_refused_before_any_cell(tmp_path, no_cells, capsys):
+    (tmp_path / "out" / "table3_limits.csv").mkdir(parents=True)
+    assert main(["run", str(TABLE3), "--out", str(tmp_path / "out")]) == 2
+    assert "holds a folder table3_limits.csv where a result file is written" in capsys.readouterr().err
+
+
+def test_report_into_an_unwritable_folder_is_a_user_error(tmp_path, capsys):
+    assert main(["report", "--out", "/proc/x/report.md"]) == 2
+    assert "the report's folder (for report.md) /proc/x cannot be written" in capsys.readouterr().err
+    (tmp_path / "paper").mkdir()
+    with read_only(tmp_path / "paper"):
+        assert main(["report", "--out", str(tmp_path / "paper" / "report.md")]) == 2
+    assert f"{tmp_path / 'paper'} cannot be written" in capsys.readouterr().err
+    assert list((tmp_path / "paper").iterdir()) == []
+
+
+def test_bench_report_into_an_unwritable_folder_is_a_user_error(tmp_path, capsys):
+    (tmp_path / "bench.json").write_text("{}")
+    assert main(["bench-report", str(tmp_path / "bench.json"), "--out", "/proc/x/benchmarks.md"]) == 2
+    assert "--out /proc/x/benchmarks.md: its folder /proc/x cannot be written" in capsys.readouterr().err
+    assert main(["bench-report", str(tmp_path / "bench.json"), "--out", str(tmp_path / "b.md")]) == 2
+    assert f"{tmp_path / 'bench.json'} lacks what the benchmark tables need" in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_fails_fast_with_a_named_error(tmp_path, no_cells, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setenv("DASK_TEMPORARY_DIRECTORY", str(tmp_path))
+    started = time.monotonic()
+    code = main(["run", str(TABLE3), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
+    assert time.monotonic() - started < 10
+    err = capsys.readouterr().err
+    assert code == 2 and "no Dask scheduler reachable at --scheduler tcp://127.0.0.1:9" in err
+    assert "Traceback" not in err
+
+
+def test_workers_must_be_a_positive_count(capsys):
+    with pytest.raises(SystemExit) as exited:
+        main(["run", str(TABLE3), "--workers", "0"])
+    assert exited.value.code == 2 and "at least 1" in capsys.readouterr().err
