@@ -347,6 +347,20 @@ def _same(expected: Any, actual: Any) -> bool:
     return both_nan or expected == actual
 
 
+class _NaN:
+    """One value for every NaN identifier: NaN != NaN, so NaN keys would never match (the rows are the same)."""
+
+    def __repr__(self) -> str:
+        return "nan"
+
+
+_NAN = _NaN()
+
+
+def _identity(row: pd.Series, keys: list[str]) -> tuple:
+    return tuple(_NAN if isinstance(row[k], float) and math.isnan(row[k]) else row[k] for k in keys)
+
+
 def diff_table(
     expected_path: Path, actual_path: Path, output: Output, estimators: set[str] | None = None
 ) -> list[Drift]:
@@ -372,8 +386,8 @@ def diff_table(
     for side, table in (("expected", expected), ("actual", actual)):
         if table.duplicated(keys).any():
             raise UncomparableError(f"{file} ({side}): identifier columns {keys} do not identify rows uniquely")
-    expected_rows = {tuple(r[k] for k in keys): (i, r) for i, r in expected.iterrows()}
-    actual_rows = {tuple(r[k] for k in keys): r for _, r in actual.iterrows()}
+    expected_rows = {_identity(r, keys): (i, r) for i, r in expected.iterrows()}
+    actual_rows = {_identity(r, keys): r for _, r in actual.iterrows()}
 
     def label(key: tuple, line: int | None) -> str:
         where = ", ".join(f"{k}={v}" for k, v in zip(keys, key, strict=True))

@@ -14,7 +14,7 @@ import estimators
 from estimators.registry import bundled_names
 from experiments import results, runner
 from experiments.cli import main
-from experiments.config import CONFIG_DIR, Experiment, all_configs, load
+from experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
 
 # Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
@@ -434,6 +434,46 @@ def test_diff_of_an_unreadable_table_names_it(reproduced, tmp_path, capsys, dama
         path.mkdir()
     code, out = _diff(reproduced, copy, capsys)
     assert code == 2 and str(path) in out
+
+
+PROVENANCE_DAMAGE = {
+    "not JSON": lambda record: "{not json",
+    "a JSON list": lambda record: [],
+    "files a list": lambda record: {**record, "files": []},
+    "no files": lambda record: {k: v for k, v in record.items() if k != "files"},
+    "a file hash that is a number": lambda record: {**record, "files": {**record["files"], "table3.csv": 5}},
+    "no config hash": lambda record: {k: v for k, v in record.items() if k != "config_sha256"},
+    "a config hash that is a number": lambda record: {**record, "config_sha256": 5},
+    "no config": lambda record: {k: v for k, v in record.items() if k != "config"},
+    "a config that is a list": lambda record: {**record, "config": []},
+}
+# Only the expected side's recorded config is read (it says what to compare); the actual side is checked against it.
+READ_ON_BOTH_SIDES = [damage for damage in PROVENANCE_DAMAGE if damage not in ("no config", "a config that is a list")]
+
+
+@pytest.mark.parametrize(
+    ("damage", "side"),
+    [(damage, "expected") for damage in PROVENANCE_DAMAGE] + [(damage, "actual") for damage in READ_ON_BOTH_SIDES],
+)
+def test_diff_of_a_malformed_provenance_names_it(damage, side, reproduced, tmp_path, capsys):
+    copy = _copy(reproduced, tmp_path)
+    path = copy / "table3.provenance.json"
+    damaged = PROVENANCE_DAMAGE[damage](json.loads(path.read_text()))
+    path.write_text(damaged if isinstance(damaged, str) else json.dumps(damaged))
+    code, out = _diff(*((copy, reproduced) if side == "expected" else (reproduced, copy)), capsys)
+    assert code == 2 and f"{path} is not a readable provenance record" in out and "Traceback" not in out
+
+
+def test_diff_matches_nan_identifiers(tmp_path):
+    # NaN != NaN, so rows keyed by a NaN never matched: byte-identical sets drifted.
+    text = "case,level,value\nplanar,,1.5\nplanar,0.001,2.0\n"
+    (tmp_path / "a.csv").write_text(text)
+    (tmp_path / "b.csv").write_text(text)
+    output = Output("t.csv", ["case", "level"])
+    assert results.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output) == []
+    (tmp_path / "b.csv").write_text(text.replace("1.5", "1.6"))
+    drifts = results.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output)
+    assert [(d.row, d.column) for d in drifts] == [("row (case=planar, level=nan) (line 2)", "value")]
 
 
 def test_committed_results_cover_every_config():
