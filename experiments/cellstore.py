@@ -56,9 +56,10 @@ def code_sha256() -> str:
     digest = hashlib.sha256()
     for package in _PACKAGES:
         for path in sorted((ROOT / package).rglob("*")):
-            if "__pycache__" in path.parts or path.suffix in _COMPILED or not path.is_file():
+            name = path.relative_to(ROOT)
+            if "__pycache__" in name.parts or path.suffix in _COMPILED or not path.is_file():
                 continue
-            digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+            digest.update(name.as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 
@@ -206,6 +207,9 @@ class CellStore:
     def save(self, key: tuple, tables: Tables) -> None:
         """Store a computed cell (already in its stored form, `round_trip`) atomically."""
         self._real_folders(create=True)
+        target = self._path(key)
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)  # planted where this cell goes, inside the store's own folder
         text = json.dumps({**self.identity, "key": json.loads(_key_text(key)), "tables": tables})
         handle, temporary = tempfile.mkstemp(dir=self.folder, prefix=".cell.", suffix=".tmp")
         try:
@@ -213,7 +217,7 @@ class CellStore:
                 stream.write(text)
                 stream.flush()
                 os.fsync(stream.fileno())
-            os.replace(temporary, self._path(key))  # over a planted link: the link is replaced, not written through
+            os.replace(temporary, target)  # over a planted link: the link is replaced, not written through
         except BaseException:
             Path(temporary).unlink(missing_ok=True)
             raise

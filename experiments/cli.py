@@ -36,11 +36,12 @@ class UnknownEstimatorError(KeyError):
 
 
 def _known(names: Sequence[str]) -> None:
-    registered = estimators.names() + historical_names()
+    variants = historical_names()
     for name in names:
-        if name not in registered:
-            raise UnknownEstimatorError(f"no estimator named {name!r}; available: {', '.join(estimators.names())} "
-                                        f"(historical variants: {', '.join(historical_names())})")  # fmt: skip
+        if name not in estimators.names() + variants:
+            historical = f" (historical variants: {', '.join(variants)})" if variants else ""
+            raise UnknownEstimatorError(f"no estimator named {name!r}; available: {', '.join(estimators.names())}"
+                                        + historical)  # fmt: skip
 
 
 def _check(args: argparse.Namespace) -> int:

@@ -306,6 +306,8 @@ DAMAGE = {
     "another config": (_from_another_config, "it was made from another config"),
     "other code": (_damage_record(lambda record: record.update(code_sha256="0" * 64)), "it was made by other code"),
     "a link": (_linked, "it cannot be read (a symbolic link, not followed)"),
+    "a folder": (lambda path, *_: (path.unlink(), path.mkdir()), "it cannot be read (Is a directory)"),
+    "a FIFO": (lambda path, *_: (path.unlink(), os.mkfifo(path)), "it cannot be read (not a regular file)"),
 }
 
 
