@@ -5,20 +5,23 @@ experiments/resultset.py; docs/design.md, Secs. 12 and 16)."""
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import pickle
 import re
 import shutil
+import struct
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import experiments
 from estimators.registry import REGISTRY
 from experiments import config, resultset, runner
-from experiments.cellstore import STORE, CellStore
+from experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
 from experiments.cli import main
 from experiments.config import CONFIG_DIR
 from experiments.results import published_by_this_code
@@ -262,6 +265,22 @@ def fresh(tmp_path_factory) -> dict[str, bytes]:
     experiment = config.load(_tiny_config(folder / "configs"))
     runner.run(experiment, folder / "out")
     return {name: (folder / "out" / name).read_bytes() for name in ("table3.csv", "table3_agreement.csv")}
+
+
+def test_a_cell_round_trips_bit_for_bit_and_refuses_what_json_cannot_hold():
+    values = [float("nan"), float("inf"), -float("inf"), -0.0, 5e-324, 0.1, 1 / 3, np.float64(2.5e-300), np.int64(-7),
+              2**70, np.bool_(True), False, None, "café", np.str_("x")]  # fmt: skip
+    stored = round_trip({"sd": [{f"c{i}": value for i, value in enumerate(values)}]})["sd"][0]
+    for i, value in enumerate(values):
+        back = stored[f"c{i}"]
+        assert type(back) is (type(value.item()) if isinstance(value, np.generic) else type(value))
+        if isinstance(back, float):
+            assert struct.pack("<d", back) == struct.pack("<d", value) or (math.isnan(back) and math.isnan(value))
+        else:
+            assert back == value
+    for bad in (np.float32(0.1), [1.0], (1.0,), {"a": 1}, np.longdouble(1), object()):
+        with pytest.raises(CellFormatError, match="a cell holds str, int, float, bool or None"):
+            round_trip({"sd": [{"c": bad}]})
 
 
 def _damage_record(change):
