@@ -74,6 +74,7 @@ def load(path: Path) -> tuple[pd.DataFrame, dict]:
                 "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
                 **_median_interval(bench["stats"], info["problems"]),
                 "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
+                **{key: info.get(key) for key in ("baseline_commit", "baseline_compile_s", "current_compile_s")},
             })  # fmt: skip
     except (KeyError, TypeError) as error:  # the document's structure, not this code: the benchmarks record these
         raise BenchmarkFileError(f"{path} lacks what the benchmark tables need ({type(error).__name__}: {error}); "
@@ -187,9 +188,18 @@ def cold_start(frame: pd.DataFrame) -> list[str]:
     if not len(row):
         return ["Not measured in this run."]
     row = row.iloc[0]
+    compared = []
+    if isinstance(row.get("baseline_compile_s"), list) and isinstance(row.get("current_compile_s"), list):
+        baseline, current = float(np.median(row.baseline_compile_s)), float(np.median(row.current_compile_s))
+        compared = [
+            f"- In the same run, compiled alternately twice each into empty caches: this code {current:.0f} s "
+            f"against {baseline:.0f} s for the code of commit {row.baseline_commit} ({current / baseline:.2f}x; "
+            "`make bench RIGIDBENCH_COMPILE_BASELINE=<commit>`)."
+        ]
     return [
         f"- Compiling every kernel into an empty cache (`python -m estimators.compiled`, which `make setup` runs): "
         f"{row.median_s:.0f} s, once per machine and version of the kernels.",
+        *compared,
         f"- A fresh process after that: `import estimators` {row.import_s:.2f} s, then its first estimate "
         f"{row.first_call_s:.2f} s (importing numba and loading the cached kernels; target: at most 1 s), median of "
         "5 processes.",

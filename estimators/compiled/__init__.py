@@ -12,6 +12,7 @@ path then answers those, with the same errors, warnings and results as without t
 docs/design.md, Sec. 13 describes the path; tests/test_compiled.py holds it to the numpy path.
 """
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,9 +21,59 @@ import numpy as np
 from ..problem import MAX_BATCH_DIMENSIONS
 from . import cache
 
-cache.prefer_thread_safe_threading()
-with cache.keyed():
-    from . import driver
+
+def _warm(driver, report: bool) -> int:
+    """Call every entry point of `driver` once, which compiles it (or loads it from the cache); returns how many
+    were loaded from the cache. With `report`, a line per entry point on stderr."""
+    model = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    measured, T, directions = model + 1.0, np.empty((4, 4)), np.eye(3)
+    batch = np.stack([model] * driver.PARALLEL_PROBLEMS)
+    batch_T, solved = np.empty((len(batch), 4, 4)), np.empty(len(batch), np.bool_)
+    calls = {
+        "solve_points": lambda: driver.solve_points(0, model, measured, T),
+        "solve_one": lambda: driver.solve_one(0, model, measured, np.ones(4), directions, directions, np.ones(3), T),
+        "solve_batch": lambda: driver.solve_batch(0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS,
+                                                  _NO_BATCH_DIRECTIONS, _NO_BATCH_WEIGHTS, batch_T, solved),
+        "solve_batch_parallel": lambda: driver.solve_batch_parallel(
+            0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS, _NO_BATCH_DIRECTIONS, _NO_BATCH_WEIGHTS,
+            batch_T, solved),
+    }  # fmt: skip
+    start = time.perf_counter()
+    for number, (name, call) in enumerate(calls.items(), 1):
+        if report:
+            cache.progress(f"compiling kernel {number} of {len(calls)}, driver.{name} ...")
+        call()
+        if report:
+            cache.progress(f"  {time.perf_counter() - start:.1f} s elapsed")
+    return sum(sum(getattr(driver, name).stats.cache_hits.values()) for name in calls)
+
+
+def _prepare():
+    """`driver` with every entry point compiled or loaded (docs/design.md, Sec. 13: built whole, published whole)."""
+    cache.prefer_thread_safe_threading()
+    folder = cache.directory()
+    if cache.complete(folder):
+        with cache.loading(folder):
+            from . import driver
+
+            loaded = _warm(driver, report=False)
+        return driver, loaded
+    cache.progress(f"compiling the estimators' kernels (once per version of their sources) into {folder}")
+    with cache.building(folder):
+        from . import driver
+
+        _warm(driver, report=True)
+    return driver, 0
+
+
+_NO_BATCH_WEIGHTS = np.empty((1, 0))
+_NO_BATCH_DIRECTIONS = np.empty((1, 0, 3))
+_started = time.perf_counter()
+driver, LOADED = _prepare()
+PREPARE_SECONDS = time.perf_counter() - _started
+"""How long this process took to compile or load its kernels."""
+_ENTRY_POINTS = (driver.solve_points, driver.solve_one, driver.solve_batch, driver.solve_batch_parallel)
+cache.seal(_ENTRY_POINTS)
 
 DEFERRED = object()
 """Returned when the kernel ran but left the problem, or every problem of the batch, to the numpy path."""
@@ -47,16 +98,14 @@ class Partial:
 _FLOAT = np.dtype(np.float64)
 _NO_WEIGHTS = np.empty(0)
 _NO_DIRECTIONS = np.empty((0, 3))
-_NO_BATCH_WEIGHTS = np.empty((1, 0))
-_NO_BATCH_DIRECTIONS = np.empty((1, 0, 3))
 
 
 def _plain(array) -> bool:
-    """The one array type the kernels are compiled for: numba would compile anew (for seconds) for any other."""
+    """The one array type the kernels are compiled for (and, sealed, accept: `cache.seal`)."""
     if type(array) is not np.ndarray or array.dtype is not _FLOAT:
         return False
     flags = array.flags
-    return flags.c_contiguous and flags.writeable
+    return flags.c_contiguous and flags.writeable and flags.aligned
 
 
 def _kernel_array(array: np.ndarray) -> np.ndarray:
@@ -214,22 +263,5 @@ def _weights(weights, batch_shape: tuple[int, ...], count: int) -> np.ndarray | 
 
 
 def warm() -> str:
-    """Compile every kernel entry point (or load it from the cache); says which of the two happened."""
-    signatures = sum(len(kernel.signatures) for kernel in _ENTRY_POINTS)
-    model = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    measured = model + 1.0
-    weights = np.ones(4)
-    directions = np.eye(3)
-    T = np.empty((4, 4))
-    driver.solve_points(0, model, measured, T)
-    driver.solve_one(0, model, measured, weights, directions, directions, np.ones(3), T)
-    batch = np.stack([model] * driver.PARALLEL_PROBLEMS)
-    for kernel in (driver.solve_batch, driver.solve_batch_parallel):
-        kernel(0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS, _NO_BATCH_DIRECTIONS,
-               _NO_BATCH_WEIGHTS, np.empty((len(batch), 4, 4)), np.empty(len(batch), np.bool_))  # fmt: skip
-    stats = [kernel.stats for kernel in _ENTRY_POINTS]
-    hits = sum(sum(s.cache_hits.values()) for s in stats)
-    return "loaded from the cache" if hits == len(_ENTRY_POINTS) and not signatures else "compiled"
-
-
-_ENTRY_POINTS = (driver.solve_points, driver.solve_one, driver.solve_batch, driver.solve_batch_parallel)
+    """Whether this process loaded its kernels from the cache or compiled them (importing the package did either)."""
+    return "loaded from the cache" if len(_ENTRY_POINTS) == LOADED else "compiled"

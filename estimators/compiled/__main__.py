@@ -1,10 +1,6 @@
 """`python -m estimators.compiled`: compile (or load) every kernel, so that later calls start fast; prints how long
 that took. `make setup` runs it."""
 
-import time
+from . import PREPARE_SECONDS, cache, warm  # importing the package compiles or loads the kernels
 
-start = time.perf_counter()
-from . import cache, warm  # noqa: E402
-
-loaded = warm()
-print(f"compiled kernels ready in {time.perf_counter() - start:.1f} s ({loaded}; cache: {cache.directory()})")
+print(f"compiled kernels ready in {PREPARE_SECONDS:.1f} s ({warm()}; cache: {cache.directory()})")

@@ -17,7 +17,7 @@ PARALLEL_PROBLEMS = 64
 """From this many problems a batch is spread over threads (each problem is independent: the same result)."""
 
 
-@njit(cache=True)
+@njit
 def _solve(method, m, H, T) -> bool:
     """The solve of `backend.COMPILED_METHODS[method]`."""
     if method == 0:
@@ -31,7 +31,7 @@ def _solve(method, m, H, T) -> bool:
     return solvers.horn_orthonormal(m, H, T)
 
 
-@njit(cache=True)
+@njit
 def _one(method, model, measured, weights, model_directions, measured_directions, direction_weights, T, parallel):
     m = np.empty(sums.SIZE)
     if not sums.fill(model, measured, weights, model_directions, measured_directions, direction_weights, m, parallel):
@@ -45,7 +45,7 @@ def _one(method, model, measured, weights, model_directions, measured_directions
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _row(array, b):
     return array[b] if array.shape[0] > 1 else array[0]
 
@@ -69,11 +69,13 @@ def solve_one(method, model, measured, weights, model_directions, measured_direc
 @njit(cache=True)
 def solve_batch(method, model, measured, weights, model_directions, measured_directions, direction_weights, T,
                 solved) -> int:  # fmt: skip
-    """Problems one after another; returns how many were left to the numpy path."""
+    """Problems one after another (each large one summing its points on threads); returns how many were left to
+    the numpy path."""
     deferred = 0
+    parallel = model.shape[1] >= sums.PARALLEL_POINTS
     for b in range(T.shape[0]):
         solved[b] = _one(method, _row(model, b), _row(measured, b), _row(weights, b), _row(model_directions, b),
-                         _row(measured_directions, b), _row(direction_weights, b), T[b], False)  # fmt: skip
+                         _row(measured_directions, b), _row(direction_weights, b), T[b], parallel)  # fmt: skip
         deferred += 0 if solved[b] else 1
     return deferred
 
@@ -81,11 +83,13 @@ def solve_batch(method, model, measured, weights, model_directions, measured_dir
 @njit(cache=True, parallel=True)
 def solve_batch_parallel(method, model, measured, weights, model_directions, measured_directions, direction_weights,
                          T, solved) -> int:  # fmt: skip
-    """`solve_batch` with the problems spread over threads."""
+    """`solve_batch` with the problems spread over threads (and so each problem's sums on one)."""
     deferred = 0
+    # A runtime False, not a literal one, which numba would compile `_one` for a second time.
+    serial_sums = T.shape[0] < 0
     for b in prange(T.shape[0]):
         ok = _one(method, _row(model, b), _row(measured, b), _row(weights, b), _row(model_directions, b),
-                  _row(measured_directions, b), _row(direction_weights, b), T[b], False)  # fmt: skip
+                  _row(measured_directions, b), _row(direction_weights, b), T[b], serial_sums)  # fmt: skip
         solved[b] = ok
         deferred += 0 if ok else 1
     return deferred

@@ -17,10 +17,10 @@ from . import small, sums
 
 MARGIN = 4.0
 
-summation_depth = njit(cache=True, inline="always")(conditioning.summation_depth)  # the same code, compiled
+summation_depth = njit(inline="always")(conditioning.summation_depth)  # the same code, compiled
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _sum_of_squared_minors(h, inverse) -> float:
     """sum of the squared 2x2 minors of h * inverse."""
     total = 0.0
@@ -30,7 +30,7 @@ def _sum_of_squared_minors(h, inverse) -> float:
     return total
 
 
-@njit(cache=True)
+@njit
 def rounding_and_gap(H, features, magnitude) -> tuple[float, float]:
     """(rounding of H, the gap s2 + d s3 or a lower bound on it) as `conditioning.assess_matrix` computes them.
 
@@ -57,18 +57,18 @@ def rounding_and_gap(H, features, magnitude) -> tuple[float, float]:
     return rounding, s[1] + sign * s[2]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def clearly_well_determined(rounding, gap) -> bool:
     return gap > 0 and MARGIN * rounding <= MAX_IMPRECISION * gap
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def clearly_unusable(rounding, gap) -> bool:
     """Clearly undetermined or ill-conditioned: the numpy path would not solve from these features."""
     return rounding >= MARGIN * MAX_IMPRECISION * gap
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def accepts(m, H) -> bool:
     """The features fix one rigid transform, clearly: a point (`sums.fill` requires one) and a unique rotation of
     the cross-covariance H (`sums.cross_covariance`)."""

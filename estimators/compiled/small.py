@@ -21,7 +21,7 @@ JACOBI_SWEEPS = 30
 """Jacobi's methods converge quadratically; 3x3 matrices need about five sweeps, thirty is a safety bound."""
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def max_abs(A: np.ndarray) -> float:
     largest = 0.0
     for i in range(A.shape[0]):
@@ -30,7 +30,7 @@ def max_abs(A: np.ndarray) -> float:
     return largest
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A @ B for small matrices, in loops: numba's `@` would call BLAS, whose per-call cost exceeds the work."""
     out = np.zeros((A.shape[0], B.shape[1]))
@@ -41,7 +41,7 @@ def product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def det3(h: np.ndarray) -> float:
     """det by cofactors along the first row, as `conditioning.determinant`."""
     return (h[0, 0] * (h[1, 1] * h[2, 2] - h[1, 2] * h[2, 1])
@@ -49,7 +49,7 @@ def det3(h: np.ndarray) -> float:
             + h[0, 2] * (h[1, 0] * h[2, 1] - h[1, 1] * h[2, 0]))  # fmt: skip
 
 
-@njit(cache=True)
+@njit
 def top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     """The unit eigenvector of the largest eigenvalue of symmetric 4x4 A (upper triangle read), as
     `linalg._newton_eigenvector`, entry by entry: Newton from above on the characteristic polynomial of the scaled,
@@ -98,7 +98,7 @@ def top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit
 def jacobi_top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     """The unit eigenvector of the largest eigenvalue of symmetric 4x4 A (upper triangle read) by cyclic Jacobi
     rotations on A scaled to entries of order 1: the fallback where Newton's is not accurate, as `eigh` is for
@@ -143,7 +143,7 @@ def jacobi_top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     return converged
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _minors(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     """The 2x2 minors of rows 0-1 (s_ab) and rows 2-3 (c_ab) of a symmetric 4x4 matrix, as `linalg._minors`."""
     s = (e00 * e11 - e01 * e01, e00 * e12 - e02 * e01, e00 * e13 - e03 * e01,
@@ -153,7 +153,7 @@ def _minors(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     return s, c
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _det4(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33) -> float:
     """det of a symmetric 4x4 matrix by the Laplace expansion along rows 0-1, as `linalg._determinant`."""
     (s01, s02, s03, s12, s13, s23), (c01, c02, c03, c12, c13, c23) = _minors(
@@ -162,7 +162,7 @@ def _det4(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33) -> float:
     return s01 * c23 - s02 * c13 + s03 * c12 + s12 * c03 - s13 * c02 + s23 * c01
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _adjugate_column(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33, out) -> float:
     """The column of the adjugate of a symmetric 4x4 matrix (upper entries) with the largest diagonal entry, into
     `out`, as `linalg._cofactor_columns`; returns the absolute value of that diagonal entry."""
@@ -193,7 +193,7 @@ def _adjugate_column(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33, out) -> f
     return d3
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def rotation_matrix(r: np.ndarray, R: np.ndarray) -> None:
     """Eq. 17 for a unit quaternion r (scalar last)."""
     x, y, z, w = r[0], r[1], r[2], r[3]
@@ -202,7 +202,7 @@ def rotation_matrix(r: np.ndarray, R: np.ndarray) -> None:
     R[2, 0], R[2, 1], R[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
 
 
-@njit(cache=True)
+@njit
 def rotation_to_quaternion(R: np.ndarray, r: np.ndarray) -> None:
     """The unit quaternion of a rotation matrix by Shepperd's pivot, as `dualquat.rotation_to_quaternion`: the row
     of 4 r_i r_j whose diagonal entry 4 r_i^2 is largest, divided by 2 |r_i|, with r4 >= 0."""
@@ -228,7 +228,7 @@ def rotation_to_quaternion(R: np.ndarray, r: np.ndarray) -> None:
         r[j] = sign * row[j] / root
 
 
-@njit(cache=True)
+@njit
 def polish(r: np.ndarray, H: np.ndarray) -> None:
     """One Newton step on SO(3) for maximising tr(R^T H^T), in place on the unit quaternion r, as
     `linalg.polish_rotation` (whose docstring derives it), entry by entry; r stays unit, with r4 >= 0."""
@@ -270,7 +270,7 @@ def polish(r: np.ndarray, H: np.ndarray) -> None:
     normalize_quaternion(r)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def normalize_quaternion(r: np.ndarray) -> None:
     """r / |r| with r4 >= 0 (r and -r are the same rotation)."""
     norm = math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2 + r[3] ** 2)
@@ -280,7 +280,7 @@ def normalize_quaternion(r: np.ndarray) -> None:
         r[i] /= norm
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _jacobi_rotation(alpha: float, beta: float, gamma: float) -> tuple[float, float]:
     """(c, s) of the plane rotation [[c, s], [-s, c]] that diagonalises [[alpha, gamma], [gamma, beta]] by the
     smaller angle: t = s / c solves t^2 + 2 zeta t - 1 = 0."""
@@ -293,7 +293,7 @@ def _jacobi_rotation(alpha: float, beta: float, gamma: float) -> tuple[float, fl
     return c, c * t
 
 
-@njit(cache=True)
+@njit
 def svd3(H: np.ndarray, U: np.ndarray, s: np.ndarray, V: np.ndarray) -> None:
     """H = U diag(s) V^T with s descending, by one-sided Jacobi: plane rotations on the right make the columns of
     H V orthogonal; their lengths are s and their directions U. A column of length zero leaves its U column zero:
@@ -333,7 +333,7 @@ def svd3(H: np.ndarray, U: np.ndarray, s: np.ndarray, V: np.ndarray) -> None:
         s[rank] = lengths[order[rank]] * scale
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _permute_columns(M: np.ndarray, order: tuple[int, int, int]) -> None:
     """Column `rank` of M becomes its column order[rank]."""
     columns = (M[0, 0], M[1, 0], M[2, 0], M[0, 1], M[1, 1], M[2, 1], M[0, 2], M[1, 2], M[2, 2])
@@ -342,7 +342,7 @@ def _permute_columns(M: np.ndarray, order: tuple[int, int, int]) -> None:
             M[k, rank] = columns[3 * order[rank] + k]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _descending(a: float, b: float, c: float) -> tuple[int, int, int]:
     """The indices of (a, b, c) in descending order of value (stable)."""
     if a >= b:
@@ -354,7 +354,7 @@ def _descending(a: float, b: float, c: float) -> tuple[int, int, int]:
     return (1, 2, 0) if b >= c else (2, 1, 0)
 
 
-@njit(cache=True)
+@njit
 def symmetric_eigen3(S: np.ndarray, values: np.ndarray, vectors: np.ndarray) -> None:
     """S = vectors diag(values) vectors^T for symmetric 3x3 S, values descending, by cyclic Jacobi rotations
     (the updates of Numerical Recipes' `jacobi`: A_pp -= t A_pq, A_qq += t A_pq, A_pq = 0, the rest rotated)."""
@@ -384,7 +384,7 @@ def symmetric_eigen3(S: np.ndarray, values: np.ndarray, vectors: np.ndarray) -> 
         values[rank] = diagonal[order[rank]]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _eliminate(app: float, aqq: float, apq: float, arp: float, arq: float) -> tuple:
     """One Jacobi rotation zeroing a_pq of a symmetric 3x3 (r the third index): the new a_pp, a_qq, a_rp, a_rq
     and the rotation's (c, s)."""
@@ -393,7 +393,7 @@ def _eliminate(app: float, aqq: float, apq: float, arp: float, arq: float) -> tu
     return app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq, c, s
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _rotate_columns(M: np.ndarray, p: int, q: int, c: float, s: float) -> None:
     """M <- M J for the plane rotation J with columns p' = c p - s q, q' = s p + c q."""
     for k in range(3):
@@ -401,6 +401,6 @@ def _rotate_columns(M: np.ndarray, p: int, q: int, c: float, s: float) -> None:
         M[k, p], M[k, q] = c * mp - s * mq, s * mp + c * mq
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])

@@ -20,7 +20,7 @@ RESOLVABLE_MARGIN = 1.001
 paths' eigenvalues of M^T M carry an absolute rounding of a few eps l1, about 1e-5 of the threshold's 1e-10 l1."""
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _contract(basis, M, transpose) -> np.ndarray:
     """sum_ab M_ab basis[a, b] (M^T with `transpose`): the 4x4 matrices linear in a 3x3 cross-moment
     (`dualquat.product_sum`, Horn's N)."""
@@ -34,14 +34,14 @@ def _contract(basis, M, transpose) -> np.ndarray:
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _finish(r, m, T) -> None:
     """T from the rotation quaternion r and the centroids' translation."""
     small.rotation_matrix(r, T)
     _translate(m, T)
 
 
-@njit(cache=True)
+@njit
 def _polished_top_eigenvector(A, H, scalar_first, r) -> bool:
     """`linalg.rotation_quaternion`: the top eigenvector of A (scalar first if asked), then one Newton step."""
     if not (small.top_eigenvector(A, r) or small.jacobi_top_eigenvector(A, r)):
@@ -52,7 +52,7 @@ def _polished_top_eigenvector(A, H, scalar_first, r) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit
 def dq(m, H, T) -> bool:
     """`estimators.dq`: Steps 1-4 of Walker, Shao & Volz (eqs. 35-47)."""
     share, beta_sum = m[sums.POINT_SHARE], 4 * m[sums.WEIGHT]
@@ -101,7 +101,7 @@ def dq(m, H, T) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _rotation_from_eigenvector(A, H, scalar_first, m, T) -> bool:
     """T from the polished top eigenvector of A and the centroids' translation."""
     r = np.empty(4)
@@ -111,13 +111,13 @@ def _rotation_from_eigenvector(A, H, scalar_first, m, T) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit
 def horn_quaternion(m, H, T) -> bool:
     """`estimators.horn_quaternion`: the top eigenvector of Horn's N (scalar first)."""
     return _rotation_from_eigenvector(_contract(_N_BASIS, H, False), H, True, m, T)
 
 
-@njit(cache=True)
+@njit
 def faugeras_hebert(m, H, T) -> bool:
     """`estimators.faugeras_hebert`: the rotation from the directions if they fix it precisely, else from the points
     if they do; anything near either threshold, and imprecise sets, are left to the numpy path."""
@@ -134,7 +134,7 @@ def faugeras_hebert(m, H, T) -> bool:
     return _rotation_from_eigenvector(_contract(_PRODUCT_BASIS, used, True), used, False, m, T)
 
 
-@njit(cache=True)
+@njit
 def arun_svd(m, H, T) -> bool:
     """`estimators.arun_svd`: R = V diag(1, 1, d) U^T from the SVD of H.
 
@@ -156,7 +156,7 @@ def arun_svd(m, H, T) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _translate(m, T) -> None:
     """The translation t = c - R c0 (`Moments.translation`) and the bottom row of T, for the rotation in T."""
     w, scale = m[sums.WEIGHT], m[sums.SCALE]
@@ -169,7 +169,7 @@ def _translate(m, T) -> None:
     T[3, 3] = 1.0
 
 
-@njit(cache=True)
+@njit
 def horn_orthonormal(m, H, T) -> bool:
     """`estimators.horn_orthonormal`: R = M (M^T M)^(-1/2), the rank-two form where M is near singular, polished."""
     inverse = 1 / max(small.max_abs(H), small.TINY)

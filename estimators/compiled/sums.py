@@ -57,7 +57,7 @@ FAR = moments.FAR_FROM_REFERENCE
 UNIT_TOLERANCE = problem.DIRECTION_UNIT_TOLERANCE
 
 
-@njit(cache=True, inline="always")
+@njit
 def _chunk_sums(model, measured, weights, inverse_max, o0, o, lo, hi, part) -> None:
     """Partial sums of points lo..hi about (o0, o); weights empty means every weight is 1."""
     if weights.shape[0] == 0:
@@ -67,7 +67,7 @@ def _chunk_sums(model, measured, weights, inverse_max, o0, o, lo, hi, part) -> N
 
 
 # Two loops, not one with weights of 1: equal weights are the common case, and their loop saves ten products a point.
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _uniform_chunk(model, measured, o0x, o0y, o0z, ox, oy, oz, lo, hi, part) -> None:
     s0x = s0y = s0z = sx = sy = sz = q0 = q = 0.0
     c00 = c01 = c02 = c10 = c11 = c12 = c20 = c21 = c22 = 0.0
@@ -97,7 +97,7 @@ def _uniform_chunk(model, measured, o0x, o0y, o0z, ox, oy, oz, lo, hi, part) -> 
     _store_partial(part, sums)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _weighted_chunk(model, measured, weights, inverse_max, o0x, o0y, o0z, ox, oy, oz, lo, hi, part) -> None:
     w_sum = s0x = s0y = s0z = sx = sy = sz = q0 = q = 0.0
     c00 = c01 = c02 = c10 = c11 = c12 = c20 = c21 = c22 = 0.0
@@ -132,13 +132,13 @@ def _weighted_chunk(model, measured, weights, inverse_max, o0x, o0y, o0z, ox, oy
     _store_partial(part, sums)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _store_partial(part, values) -> None:
     for j in range(PARTIAL):
         part[j] = values[j]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _combine(parts, total) -> None:
     total[:] = 0.0
     for k in range(parts.shape[0]):
@@ -147,7 +147,7 @@ def _combine(parts, total) -> None:
         total[PARTIAL_EXTENT] = max(total[PARTIAL_EXTENT], parts[k, PARTIAL_EXTENT])
 
 
-@njit(cache=True, inline="always")
+@njit
 def point_sums(model, measured, weights, inverse_max, o0, o, total) -> None:
     """The point sums of one problem about (o0, o), chunk by chunk (see the module notes)."""
     n = model.shape[0]
@@ -161,7 +161,7 @@ def point_sums(model, measured, weights, inverse_max, o0, o, total) -> None:
     _combine(parts, total)
 
 
-@njit(cache=True, parallel=True)
+@njit(parallel=True)
 def point_sums_parallel(model, measured, weights, inverse_max, o0, o, total) -> None:
     """`point_sums` with the chunks spread over threads: the same chunks, added in the same order."""
     n = model.shape[0]
@@ -172,7 +172,7 @@ def point_sums_parallel(model, measured, weights, inverse_max, o0, o, total) -> 
     _combine(parts, total)
 
 
-@njit(cache=True, inline="always")
+@njit
 def _point_sums(model, measured, weights, inverse_max, o0, o, total, parallel) -> None:
     if parallel:
         point_sums_parallel(model, measured, weights, inverse_max, o0, o, total)
@@ -180,7 +180,7 @@ def _point_sums(model, measured, weights, inverse_max, o0, o, total, parallel) -
         point_sums(model, measured, weights, inverse_max, o0, o, total)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _weights_summary(weights) -> tuple[bool, int, float, float, float]:
     """(valid, index of the first largest, largest, smallest, smallest positive) of point weights; invalid if any
     is negative or not finite, or all are zero."""
@@ -197,7 +197,7 @@ def _weights_summary(weights) -> tuple[bool, int, float, float, float]:
     return largest > 0, heaviest, largest, smallest, smallest_positive
 
 
-@njit(cache=True, inline="always")
+@njit
 def fill(model, measured, weights, model_directions, measured_directions, direction_weights, out, parallel) -> bool:
     """The moments vector of one problem into `out`; False if the problem must go to the numpy path.
 
@@ -273,7 +273,7 @@ def fill(model, measured, weights, model_directions, measured_directions, direct
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _store(total, o0, o, scale, out) -> None:
     """The combined sums, divided by L and L^2, into the moments vector."""
     out[WEIGHT] = total[0]
@@ -290,7 +290,7 @@ def _store(total, o0, o, scale, out) -> None:
         out[CROSS + j] = total[9 + j] / square
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _far_from_reference(out) -> bool:
     """`Moments._far_from_reference`: a centroid further from the reference than FAR times the spread."""
     w = out[WEIGHT]
@@ -304,7 +304,7 @@ def _far_from_reference(out) -> bool:
 # --- the quantities the solvers read (`Moments` properties) --------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def centred_cross(m) -> np.ndarray:
     """point_share sum b (x0 - c0)(x - c)^T."""
     H = np.empty((3, 3))
@@ -315,7 +315,7 @@ def centred_cross(m) -> np.ndarray:
     return H
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def cross_covariance(m) -> np.ndarray:
     """H = centred cross plus sum a n0 n^T."""
     H = centred_cross(m)
@@ -325,7 +325,7 @@ def cross_covariance(m) -> np.ndarray:
     return H
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def cross_magnitude(m) -> float:
     """`Moments.cross_magnitude`: a bound on the sum of |terms| of any entry of H."""
     points = math.sqrt(m[MODEL_SQUARE]) * math.sqrt(m[MEASURED_SQUARE])
@@ -334,12 +334,12 @@ def cross_magnitude(m) -> float:
     return m[POINT_SHARE] * (points + model_norm * measured_norm / m[WEIGHT]) + m[DIRECTION_WEIGHT]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def direction_cross(m) -> np.ndarray:
     return m[DIRECTION_CROSS : DIRECTION_CROSS + 9].copy().reshape((3, 3))
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def centroids(m) -> tuple[np.ndarray, np.ndarray]:
     """(model centroid, measured centroid) in the given units."""
     w, scale = m[WEIGHT], m[SCALE]

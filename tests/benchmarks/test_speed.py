@@ -7,6 +7,8 @@ which `rigidbench bench-report` writes per-problem times and the ratios the perf
 import os
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import open3d as o3d
@@ -183,17 +185,45 @@ print(imported - start, time.perf_counter() - imported)
 """
 
 
+ROOT = Path(__file__).resolve().parents[2]
+BASELINE = os.environ.get("RIGIDBENCH_COMPILE_BASELINE")
+"""A commit whose kernels are compiled in the same run, for the compile time's ratio (`make bench
+RIGIDBENCH_COMPILE_BASELINE=<commit>`)."""
+
+
+def _compile_seconds(cache: Path, code: Path | None = None) -> float:
+    """Wall time of `python -m estimators.compiled` into the empty `cache`, of this tree's code or of `code`."""
+    environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(cache)}
+    if code is not None:
+        environment["PYTHONPATH"] = str(code)
+    start = time.perf_counter()
+    output = subprocess.run([sys.executable, "-m", "estimators.compiled"], env=environment, capture_output=True,
+                            text=True, check=True, cwd=code or ROOT).stdout  # fmt: skip
+    assert "compiled kernels ready" in output and "(compiled;" in output
+    return time.perf_counter() - start
+
+
 def test_cold_start(benchmark, tmp_path):
     """The one-time compile into an empty kernel cache, then a fresh process that finds the cache: its import of
-    the estimators and its first call, which loads the kernels (the rest of the suite runs on a warm cache)."""
-    environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(tmp_path)}
-
-    def compile_kernels() -> str:
-        command = [sys.executable, "-m", "estimators.compiled"]
-        return subprocess.run(command, env=environment, capture_output=True, text=True, check=True).stdout
-
-    output = benchmark.pedantic(compile_kernels, rounds=1, iterations=1)
-    assert "compiled kernels ready" in output and "(compiled;" in output
+    the estimators and its first call, which loads the kernels (the rest of the suite runs on a warm cache). With a
+    baseline commit, its compile and this tree's alternate, twice each."""
+    environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(tmp_path / "cache")}
+    benchmark.pedantic(_compile_seconds, (tmp_path / "cache",), rounds=1, iterations=1)
+    if BASELINE:
+        baseline = tmp_path / "baseline"
+        subprocess.run(["git", "worktree", "add", "--detach", str(baseline), BASELINE], cwd=ROOT, check=True,
+                       capture_output=True)  # fmt: skip
+        try:
+            times = {"baseline": [], "current": []}
+            for round_ in range(2):
+                times["baseline"].append(_compile_seconds(tmp_path / f"baseline-cache-{round_}", baseline))
+                times["current"].append(_compile_seconds(tmp_path / f"current-cache-{round_}"))
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(baseline)], cwd=ROOT, check=True)
+        commit = subprocess.run(["git", "rev-parse", "--short", BASELINE], cwd=ROOT, capture_output=True,
+                                text=True, check=True).stdout.strip()  # fmt: skip
+        benchmark.extra_info.update(baseline_commit=commit, baseline_compile_s=times["baseline"],
+                                    current_compile_s=times["current"])  # fmt: skip
     runs = [subprocess.run([sys.executable, "-c", FIRST_CALL], env=environment, capture_output=True, text=True,
                            check=True).stdout.split() for _ in range(5)]  # fmt: skip
     import_s, first_call_s = np.median(np.array(runs, dtype=float), axis=0)
