@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup lock test lint check reproduce bench bench-compare clean
+.PHONY: setup lock test lint check certify reproduce bench bench-compare clean
 
 # The compiled kernels are built once per machine and version (about a minute) and cached; later runs load them.
 setup: $(STAMP)
@@ -33,6 +33,12 @@ test: setup lint
 
 check: setup
 	$(BIN)/rigidbench check
+
+# After changing a built-in's module or its kernel: the agreement tests, then the record of the sources they passed
+# with (estimators/compiled/agreement.json); until then that method runs on its numpy path (docs/design.md, Sec. 13).
+certify: setup
+	$(BIN)/python -m pytest tests/test_compiled.py -q
+	$(BIN)/python -c "from estimators import agreement; print('recorded', agreement.record())"
 
 reproduce: setup
 	$(BIN)/rigidbench reproduce --out results --paper paper

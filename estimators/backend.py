@@ -7,9 +7,11 @@
 
 The environment variable RIGIDBENCH_BACKEND sets the default. Both give the same answers to rounding and the same
 errors (tests/test_compiled.py); the compiled path hands every problem it does not solve clearly to the numpy one
-(docs/design.md, Sec. 13). Plugins are unaffected: they run their own code. numba is imported on first use, so
-`import estimators` stays light; where numba is missing the default falls back to numpy with a warning, and an
-explicit request for the compiled backend is an error.
+(docs/design.md, Sec. 13), and a method's kernel runs only while the sources it was checked against are unchanged
+(`estimators.agreement`), else that method runs on the numpy path with a warning. `counting()` tells which path
+answered how many problems, per estimator. Plugins are unaffected: they run their own code. numba is imported on
+first use, so `import estimators` stays light; where numba is missing the default falls back to numpy with a
+warning, and an explicit request for the compiled backend is an error.
 """
 
 import contextlib
@@ -18,6 +20,9 @@ import warnings
 from collections.abc import Iterator
 from types import ModuleType
 from typing import Literal
+
+from . import agreement
+from .errors import KernelNotCheckedWarning
 
 Backend = Literal["compiled", "numpy"]
 BACKENDS: tuple[Backend, ...] = ("compiled", "numpy")
@@ -60,6 +65,54 @@ def use(name: Backend) -> Iterator[None]:
         yield
     finally:
         _selected, _explicit = previous
+
+
+Path = Literal["compiled", "deferred", "reference", "own"]
+"""Who answered a problem: the kernel; the numpy path, for a problem the kernel left ("deferred"); the numpy path
+with the kernel not used ("reference": numpy selected, numba missing, or the kernel not checked against today's
+sources); a plugin's own code ("own")."""
+
+_counters: list[dict[str, dict[str, int]]] = []
+_unchecked_warned: set[str] = set()
+
+
+@contextlib.contextmanager
+def counting() -> Iterator[dict[str, dict[str, int]]]:
+    """Count, inside the block, the problems each path answers: {estimator: {path: problems}}."""
+    counts: dict[str, dict[str, int]] = {}
+    _counters.append(counts)
+    try:
+        yield counts
+    finally:
+        _counters.remove(counts)
+
+
+def count(estimator: str, path: Path, problems: int) -> None:
+    """Record that `path` answered `problems` problems of `estimator` (a no-op unless `counting`)."""
+    for counts in _counters:
+        per_path = counts.setdefault(estimator, {})
+        per_path[path] = per_path.get(path, 0) + problems
+
+
+def kernels_for(method: str) -> ModuleType | None:
+    """`kernels()` for the compiled method `method`, or None while its kernel is not checked against its sources
+    (warning once per method and process, naming the files that changed; the kernels are then not even loaded)."""
+    if _selected != "compiled":
+        return None
+    changed = agreement.changed_sources(method)
+    if not changed:
+        return kernels()
+    if method not in _unchecked_warned:
+        _unchecked_warned.add(method)
+        warnings.warn(
+            f"rigidbench: {method} runs on the numpy (reference) path: {', '.join(changed)} "
+            f"{'differs' if len(changed) == 1 else 'differ'} from the sources its compiled kernel was checked "
+            f"against (estimators/compiled/agreement.json). The answers are what the reference code computes; "
+            f"`make certify` runs the agreement tests and records the sources, so that the kernel runs again",
+            KernelNotCheckedWarning,
+            stacklevel=3,
+        )
+    return None
 
 
 def kernels() -> ModuleType | None:

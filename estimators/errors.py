@@ -15,6 +15,11 @@ class IllConditionedWarning(RuntimeWarning):
     the message states the precision they allow."""
 
 
+class KernelNotCheckedWarning(RuntimeWarning):
+    """A built-in runs on its numpy (reference) path because its compiled kernel was not checked against the
+    sources on disk (`estimators.agreement`): the answers are right, only slower."""
+
+
 class EstimatorError(RuntimeError):
     """An estimator failed in its own code: not the caller's input, but a bug or a limit of the estimator. The
     message names the estimator and the package it comes from; the original exception is chained (`__cause__`)."""

@@ -7,6 +7,7 @@ contract of docs/design.md, Sec. 7 holds for every estimator, built-in or plugin
 
 import dataclasses
 import inspect
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -91,7 +92,8 @@ class Estimator:
         """
         if on_degenerate not in ("raise", "warn"):
             raise InvalidInputError(f"on_degenerate must be 'raise' or 'warn'; got {on_degenerate!r}")
-        kernels = backend.kernels() if self.kernel >= 0 else None
+        kernels = backend.kernels_for(self.name) if self.kernel >= 0 else None
+        path: backend.Path = "reference" if self.kernel >= 0 else "own"  # who answers if the kernel does not
         if kernels is not None:  # the compiled path (docs/design.md, Sec. 13), which may leave problems to numpy's
             T = kernels.estimate(self.kernel, model_points, measured_points, model_directions, measured_directions,
                                  point_weights, direction_weights)  # fmt: skip
@@ -99,7 +101,7 @@ class Estimator:
                 T = self._completed(kernels, T, on_degenerate)
                 if T is not None:
                     return T
-                kernels = None  # the kernel has seen these arrays and left them: the numpy path answers
+                kernels, path = None, "deferred"  # the kernel has seen these arrays and left them to the numpy path
         problem = self._validated(
             model_points,
             measured_points,
@@ -112,8 +114,11 @@ class Estimator:
             T = self._completed(kernels, kernels.estimate_problem(self.kernel, problem), on_degenerate)
             if T is not None:
                 return T
+            path = "deferred"
         require_determined(problem, on_degenerate)
-        return self.solve(problem, on_degenerate)
+        T = self.solve(problem, on_degenerate)
+        backend.count(self.name, path, math.prod(problem.batch_shape))
+        return T
 
     def _completed(self, kernels, outcome, on_degenerate: OnDegenerate) -> np.ndarray | None:
         """The compiled path's answer, with the numpy path's answers to any problems it left; None where the numpy
@@ -125,6 +130,7 @@ class Estimator:
         call would, and the problems the kernel answered keep the bits of their single calls (docs/design.md,
         Sec. 13)."""
         if isinstance(outcome, np.ndarray):
+            backend.count(self.name, "compiled", math.prod(outcome.shape[:-2]))
             return outcome
         if outcome is kernels.DEFERRED:
             return None
@@ -139,6 +145,8 @@ class Estimator:
             return None  # the numpy path refuses or warns for the whole batch
         if warning:
             warnings.warn(warning, IllConditionedWarning, stacklevel=3)
+        backend.count(self.name, "compiled", math.prod(outcome.batch_shape) - len(outcome.deferred))
+        backend.count(self.name, "deferred", len(outcome.deferred))
         return outcome.completed(answers)
 
     def _validated(self, model_points, measured_points, **features) -> Problem:

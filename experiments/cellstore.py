@@ -29,12 +29,14 @@ from .config import Experiment
 from .resultset import OutputFolderError, check_writable_folder, read_regular_file
 
 STORE = ".rigidbench-cells"
-FORMAT = "rigidbench-cell-1"
+FORMAT = "rigidbench-cell-2"  # 2: with the paths that answered the cell's estimates ("usage")
 ROOT = Path(__file__).resolve().parents[1]
 _PACKAGES = ("estimators", "experiments")
 _COMPILED = {".pyc", ".pyo", ".nbi", ".nbc"}  # Python's and numba's caches, written beside the code by running it
 
 Tables = dict[str, list[dict[str, Any]]]
+Usage = dict[str, dict[str, int]]  # estimator -> path -> problems (`estimators.backend.counting`)
+PATHS = ("compiled", "deferred", "reference", "own")
 _DIFFERENT = {
     "format": "it is stored in another format",
     "experiment": "it is another experiment's cell",
@@ -117,6 +119,18 @@ def column_problem(declared: Mapping[str, tuple[str, ...]], tables: object) -> s
     return None
 
 
+def usage_problem(usage: object) -> str | None:
+    """What is wrong with a stored cell's usage record (estimator -> path -> count), or None."""
+    if not isinstance(usage, dict):
+        return f"its usage is a {type(usage).__name__}, not estimator -> path -> problems"
+    for name, paths in usage.items():
+        if not isinstance(paths, dict) or not all(
+            path in PATHS and type(count) is int and count >= 0 for path, count in paths.items()
+        ):
+            return f"its usage of {name!r} is not path -> problems"
+    return None
+
+
 def _key_text(key: object) -> str:
     # Keys are tuples of scalars; compared as JSON text, so that 5 and 5.0 differ and a NaN equals itself.
     return json.dumps(key if isinstance(key, list) else [_plain(part, "a cell key") for part in key])
@@ -166,9 +180,9 @@ class CellStore:
         self._real_folders()
         check_writable_folder(self.folder, what="the cell folder")
 
-    def load(self, key: tuple) -> Tables | None:
-        """The cell's tables if this file holds them for this config, code, estimators and key in the kind's
-        columns; else None, with a line on stderr when a file was there but is not usable."""
+    def load(self, key: tuple) -> tuple[Tables, Usage] | None:
+        """The cell's tables and usage if this file holds them for this config, code, estimators and key in the
+        kind's columns; else None, with a line on stderr when a file was there but is not usable."""
         path = self._path(key)
         self._real_folders()
         try:
@@ -182,12 +196,12 @@ class CellStore:
         except (ValueError, RecursionError) as error:  # a pickle, say: never unpickled
             return self._unusable(key, path, f"it is not a JSON cell record ({error})")
         why = self._mismatch(key, record)
-        return record["tables"] if why is None else self._unusable(key, path, why)
+        return (record["tables"], record["usage"]) if why is None else self._unusable(key, path, why)
 
     def _mismatch(self, key: tuple, record: object) -> str | None:
         if not isinstance(record, dict):
             return f"it holds a JSON {type(record).__name__}, not a cell record"
-        missing = [field for field in (*self.identity, "key", "tables") if field not in record]
+        missing = [field for field in (*self.identity, "key", "tables", "usage") if field not in record]
         if missing:
             return f"it lacks {', '.join(missing)}"
         for field, expected in self.identity.items():
@@ -198,19 +212,19 @@ class CellStore:
                 return f"{_DIFFERENT[field]}: {_short(recorded)}, this run's {_short(expected)}"
         if not isinstance(record["key"], list) or _key_text(record["key"]) != _key_text(key):
             return f"it holds the cell {_short(record['key'])}"
-        return column_problem(self.declared, record["tables"])
+        return column_problem(self.declared, record["tables"]) or usage_problem(record["usage"])
 
     def _unusable(self, key: tuple, path: Path, why: str) -> None:
         print(f"{self.experiment.name}: stored cell {key} ({path}) is recomputed: {why}", file=sys.stderr)
         return None
 
-    def save(self, key: tuple, tables: Tables) -> None:
-        """Store a computed cell (already in its stored form, `round_trip`) atomically."""
+    def save(self, key: tuple, tables: Tables, usage: Usage) -> None:
+        """Store a computed cell (already in its stored form, `round_trip`) and its usage atomically."""
         self._real_folders(create=True)
         target = self._path(key)
         if target.is_dir() and not target.is_symlink():
             shutil.rmtree(target)  # planted where this cell goes, inside the store's own folder
-        text = json.dumps({**self.identity, "key": json.loads(_key_text(key)), "tables": tables})
+        text = json.dumps({**self.identity, "key": json.loads(_key_text(key)), "tables": tables, "usage": usage})
         handle, temporary = tempfile.mkstemp(dir=self.folder, prefix=".cell.", suffix=".tmp")
         try:
             with os.fdopen(handle, "w", encoding="utf-8") as stream:

@@ -154,8 +154,15 @@ def _diff(args: argparse.Namespace) -> int:
         experiments = (results.recorded_experiments(args.expected) if args.configs_from_results
                        else config.all_configs(args.configs))  # fmt: skip
         drifts = results.diff_results(args.expected, args.actual, experiments)
+        provenances = results.compare_provenance(args.expected, args.actual, experiments)
     except (results.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
+        return 2
+    for note in provenances.warnings + provenances.dirty:
+        print(f"warning: {note}", file=sys.stderr)
+    if args.strict and provenances.dirty:
+        print("rigidbench diff --strict: a result set made from uncommitted changes proves nothing about the code "
+              "committed; commit, then regenerate it", file=sys.stderr)  # fmt: skip
         return 2
     failures = [d for d in drifts if not d.loose]
     for drift in drifts:
@@ -290,6 +297,11 @@ def parser() -> argparse.ArgumentParser:
         "--configs-from-results",
         action="store_true",
         help="compare the experiments whose configs EXPECTED_DIR's provenance records, instead of --configs",
+    )
+    diff.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 2 when either side was made from uncommitted changes to files its run read (CI uses this)",
     )
     diff.set_defaults(run=_diff)
     evaluate = commands.add_parser("evaluate", help="an estimator through the kit and the experiments, with a card")

@@ -17,6 +17,9 @@ from .datasets import MissingDataError
 
 CONNECT_TIMEOUT_S = 5
 """How long `--scheduler` waits for the scheduler to answer: a wrong address fails fast, with a named error."""
+Usage = dict[str, dict[str, int]]
+"""estimator -> path ("compiled", "deferred", "reference", "own") -> problems answered (`backend.counting`)."""
+
 RETRIES = 2
 """A cell whose worker dies is rerun by the scheduler; a cell that raises is retried this many times too (an
 estimator's error raises again and is then reported)."""
@@ -31,15 +34,21 @@ class Outcome:
     key: tuple
     tables: dict[str, list[dict]] | None  # role -> rows, None when the cell raised
     error: BaseException | None = None  # what a cell raised, with its traceback (from the worker on Dask)
+    usage: Usage | None = None  # which path answered how many problems, per estimator (`backend.counting`)
 
     @property
     def described(self) -> str:
         return f"{type(self.error).__name__}: {self.error}"
 
 
-def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> dict[str, list[dict]]:
-    """One cell, as any executor runs it (a plain top-level function, so that Dask can send it to a worker)."""
-    return experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)
+def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> tuple[dict, Usage]:
+    """One cell's tables and which path answered its estimates, as any executor runs it (a plain top-level
+    function, so that Dask can send it to a worker)."""
+    from estimators import backend
+
+    with backend.counting() as usage:
+        tables = experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)
+    return tables, usage
 
 
 class InProcess:
@@ -50,7 +59,8 @@ class InProcess:
     def run(self, experiment: Experiment, names: list[str], keys: list[tuple], data_dir: Path | None):
         for key in keys:
             try:
-                yield Outcome(key, run_cell(experiment, names, key, data_dir))
+                tables, usage = run_cell(experiment, names, key, data_dir)
+                yield Outcome(key, tables, usage=usage)
             except MissingDataError:  # the experiment's data, not this cell: `run` and `reproduce` skip it
                 raise
             except Exception as error:  # an estimator's or a cell's failure: reported with its key, the rest run
@@ -75,7 +85,8 @@ class OnDask:
         for future in self._distributed.as_completed(futures):
             key = futures[future]
             if future.status == "finished":
-                yield Outcome(key, future.result())
+                tables, usage = future.result()
+                yield Outcome(key, tables, usage=usage)
             elif isinstance(error := future.exception(), MissingDataError):
                 raise error
             else:

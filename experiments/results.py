@@ -7,6 +7,7 @@ import os
 import platform
 import re
 import subprocess
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import metadata
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .cellstore import code_sha256, estimator_sources
+from .cellstore import Usage, code_sha256, estimator_sources
 from .config import Experiment, Output, build_experiment
 from .paths import PAPER_DIR, RESULTS_DIR
 
@@ -96,15 +97,31 @@ def git_state(out_dir: Path | None = None) -> dict[str, Any]:
             "git_dirty": None,
             "git_dirty_files": None,
             "git_dirty_paths": [],
+            "git_dirty_read": [],
             "git_unavailable": str(error),
         }
+    read = _read_by_this_process(top)
     return {
         "git_commit": commit,
         "git_dirty": bool(changed),
         "git_dirty_files": len(changed),
         "git_dirty_paths": changed[:DIRTY_PATHS_KEPT],
+        # The changed files this run read: a module it imported, or a data file of the two packages.
+        "git_dirty_read": [path for path in changed if path in read][:DIRTY_PATHS_KEPT],
         "git_unavailable": None,
     }
+
+
+def _read_by_this_process(top: Path) -> set[str]:
+    """The files of the checkout `top` this process has read: the modules it imported, and every file of the
+    estimators and experiments packages that is not Python (configs, published tables, the kernels' record)."""
+    read = {Path(f).resolve() for module in list(sys.modules.values())
+            if isinstance(f := getattr(module, "__file__", None), str)}  # fmt: skip
+    for package in ("estimators", "experiments"):
+        for path in (ROOT / package).rglob("*"):
+            if path.is_file() and path.suffix not in (".py", ".pyc") and "__pycache__" not in path.parts:
+                read.add(path.resolve())
+    return {path.relative_to(top).as_posix() for path in read if path.is_relative_to(top)}
 
 
 def _changed_paths(top: Path, outputs: list[Path]) -> list[str]:
@@ -184,10 +201,13 @@ def _in_numpy(library: Path) -> bool:
     return any(library.resolve().is_relative_to(folder) for folder in (package, package.with_name("numpy.libs")))
 
 
-def provenance(experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None) -> dict[str, Any]:
+def provenance(
+    experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None, usage: Usage | None = None
+) -> dict[str, Any]:
     """What produced a result set: the effective config and its hash, the sha256 of each file of the set, the
-    code's commit and its uncommitted changes (`git_state`; `out_dir` is where the set is written), the backend the
-    built-ins ran on, the packages (and how they differ from the lock file), the machine and its linear algebra.
+    code's commit and its uncommitted changes (`git_state`; `out_dir` is where the set is written), which code
+    answered each estimator's problems (`code_paths`, from `usage`), the packages (and how they differ from the
+    lock file), the machine and its linear algebra.
 
     Nothing here changes from one run to the next on the same checkout and machine. `check_provenance` reads only
     the config's and the files' hashes, so a set made on another commit or machine is compared, not refused.
@@ -201,6 +221,7 @@ def provenance(experiment: Experiment, files: Mapping[str, str], out_dir: Path |
         "packages": {package: _installed(package) for package in PACKAGES},
         "estimators": _estimator_sources(experiment),
         "backend": _backend(),
+        "code_paths": code_paths(experiment, usage or {}),
         "environment": environment(),
         "machine": {
             "python": platform.python_version(),
@@ -232,14 +253,42 @@ def _backend() -> str:
     return backend.current()
 
 
+def code_paths(experiment: Experiment, usage: Usage) -> dict[str, dict[str, Any]]:
+    """Per estimator: the problems each path answered ("compiled" kernel, "deferred" to the numpy path by it,
+    "reference": the numpy path with the kernel unused, "own": a plugin's code) and the sha256 of the code it is
+    computed from (`estimator_code_sha256`), so that a diff can say when two sets were not made by the same code."""
+    names = sorted(set(_estimator_sources(experiment)) | set(usage))
+    return {name: {"problems": dict(sorted(usage.get(name, {}).items())), "code_sha256": estimator_code_sha256(name)}
+            for name in names}  # fmt: skip
+
+
+def estimator_code_sha256(name: str) -> str:
+    """A built-in with a kernel: the hash of its module, its kernel and the modules both compute with
+    (`estimators.agreement.fingerprint`); any other estimator: the hash of the file its solver is defined in."""
+    import inspect
+
+    import estimators
+    from estimators import agreement
+
+    if name in agreement.METHOD_SOURCES:
+        return agreement.fingerprint(name)
+    solver = estimators.get(name).solver
+    try:
+        return hashlib.sha256(Path(inspect.getsourcefile(inspect.unwrap(solver)) or "").read_bytes()).hexdigest()
+    except (TypeError, OSError):  # a builtin or a callable without a source file
+        return "unknown"
+
+
 def provenance_name(experiment: Experiment) -> str:
     return f"{experiment.name}.provenance.json"
 
 
-def result_set(experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None) -> dict[str, str]:
+def result_set(
+    experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None, usage: Usage | None = None
+) -> dict[str, str]:
     """An experiment's files (name -> text) with its provenance added: the unit `resultset.publish` writes (into
     `out_dir`, which the record's count of changed files leaves out)."""
-    record = json.dumps(provenance(experiment, files, out_dir), indent=2, sort_keys=True) + "\n"
+    record = json.dumps(provenance(experiment, files, out_dir, usage), indent=2, sort_keys=True) + "\n"
     return {**files, provenance_name(experiment): record}
 
 
@@ -429,6 +478,51 @@ def recorded_experiments(folder: Path) -> list[Experiment]:
         except ValueError as error:  # a ConfigError naming the file and key
             raise UncomparableError(f"{path} is not a readable provenance record ({error})") from None
     return experiments
+
+
+@dataclass(frozen=True)
+class Provenances:
+    """What the two sides' provenance says beyond the numbers: warnings (other code or other paths ran), and the
+    sets made from uncommitted changes to files their run read, which `diff --strict` refuses."""
+
+    warnings: list[str]
+    dirty: list[str]
+
+
+def compare_provenance(expected_dir: Path, actual_dir: Path, experiments: list[Experiment]) -> Provenances:
+    """Warnings where the sets were made by other code (an estimator's code fingerprint), on other paths (compiled
+    kernel, numpy reference, the kernel left unused), and the sets made from a dirty tree."""
+    dirty: list[str] = []
+    code: dict[str, list[str]] = {}
+    paths: dict[tuple[str, str, str], list[str]] = {}
+    for experiment in experiments:
+        records = [read_provenance(folder / provenance_name(experiment)) for folder in (expected_dir, actual_dir)]
+        for folder, record in zip((expected_dir, actual_dir), records, strict=True):
+            changed = record.get("git_dirty_read", record.get("git_dirty_paths") if record.get("git_dirty") else [])
+            if changed:
+                dirty.append(f"{folder}/{provenance_name(experiment)} was made from uncommitted changes to "
+                             f"{', '.join(map(str, changed))}")  # fmt: skip
+        expected, actual = (r.get("code_paths") if isinstance(r.get("code_paths"), dict) else {} for r in records)
+        for name in sorted(set(expected) & set(actual)):
+            if expected[name].get("code_sha256") != actual[name].get("code_sha256"):
+                code.setdefault(name, []).append(experiment.name)
+            ran = tuple(_paths_taken(record.get("problems")) for record in (expected[name], actual[name]))
+            if ran[0] != ran[1]:
+                paths.setdefault((name, *ran), []).append(experiment.name)
+    warnings = [f"{name}'s code differs between {expected_dir} and {actual_dir} (in {', '.join(names)})"
+                for name, names in code.items()]  # fmt: skip
+    warnings += [f"{name} ran on {first} in {expected_dir} but on {second} in {actual_dir} (in {', '.join(names)})"
+                 for (name, first, second), names in paths.items()]  # fmt: skip
+    return Provenances(warnings, dirty)
+
+
+def _paths_taken(problems: object) -> str:
+    """The code that answered an estimator's problems; deferrals to the numpy path are left out, since which
+    problems a kernel leaves near a threshold depends on the CPU's rounding."""
+    counts = problems if isinstance(problems, dict) else {}
+    taken = [path for path in ("compiled", "reference", "own") if counts.get(path)]
+    labels = {"compiled": "the compiled kernel", "reference": "the numpy reference path", "own": "its own code"}
+    return " and ".join(labels[path] for path in taken) or "no problem"
 
 
 def diff_results(expected_dir: Path, actual_dir: Path, experiments: list[Experiment]) -> list[Drift]:

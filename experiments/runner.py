@@ -11,7 +11,7 @@ from tqdm import tqdm
 import estimators
 from estimators.registry import historical_names
 
-from .cellstore import CellStore, column_problem, round_trip
+from .cellstore import CellStore, Usage, column_problem, round_trip
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
 from .executors import InProcess, OnDask
@@ -58,15 +58,19 @@ def tables(
     store: CellStore | None = None,
     resume: bool = False,
     counts: CellCounts | None = None,
+    usage: Usage | None = None,
 ) -> dict[str, pd.DataFrame]:
     """Every cell of the experiment, combined into its tables in the cells' own key order (never the order they
     finish in), each with exactly the columns its kind declares. Each finished cell goes into `store` at once;
-    with `resume`, the cells the store holds are not run again."""
+    with `resume`, the cells the store holds are not run again. `usage` is given every cell's count of the
+    problems each path answered, per estimator."""
     kind = experiment.kind_spec
     keys = kind.run_module().cells(experiment, names)
     executor = executor or InProcess()
     counts = counts if counts is not None else CellCounts()
-    done = {key: found for key in keys if resume and store and (found := store.load(key)) is not None}
+    stored = {key: found for key in keys if resume and store and (found := store.load(key)) is not None}
+    done = {key: tables for key, (tables, _) in stored.items()}
+    cell_usage = {key: used for key, (_, used) in stored.items()}
     counts.resumed += len(done)
     todo = [key for key in keys if key not in done]
     failures: dict[tuple, BaseException] = {}
@@ -85,14 +89,20 @@ def tables(
                 if problem is not None:
                     raise RuntimeError(f"a {kind.name} cell {outcome.key} is malformed: {problem}")
                 done[outcome.key] = cell
+                cell_usage[outcome.key] = outcome.usage or {}
                 counts.computed += 1
                 if store is not None:
-                    store.save(outcome.key, cell)
+                    store.save(outcome.key, cell, cell_usage[outcome.key])
             bar.update(1)
             pending = len(keys) - len(done) - len(failures)
             bar.set_postfix(running=min(pending, parallelism), failed=len(failures), refresh=False)
     if failures:
         raise CellsFailedError(experiment.name, failures)
+    if usage is not None:
+        for key in keys:
+            for name, paths in cell_usage[key].items():
+                for path, problems in paths.items():
+                    usage.setdefault(name, {})[path] = usage.get(name, {}).get(path, 0) + problems
     rows: dict[str, list[dict]] = {role: [] for role in kind.tables}
     for key in keys:
         for role, part in done[key].items():
@@ -127,15 +137,27 @@ def run(
     """
     names = estimator_names(experiment)
     store = checked_store(experiment, names, out_dir)
+    _say_which_kernels_are_unchecked(names)
     if resume and published_by_this_code(out_dir, experiment):
         if counts is not None:
             counts.resumed += len(experiment.kind_spec.run_module().cells(experiment, names))
         return []  # the whole set is there already
-    results = tables(experiment, names, data_dir, executor, store, resume, counts)
+    usage: Usage = {}
+    results = tables(experiment, names, data_dir, executor, store, resume, counts, usage)
     files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
-    written = publish(out_dir, result_set(experiment, files, out_dir))
+    written = publish(out_dir, result_set(experiment, files, out_dir, usage))
     store.clear()
     return written
+
+
+def _say_which_kernels_are_unchecked(names: list[str]) -> None:
+    """Warn here, in the process the user watches, for each built-in whose kernel is not checked against today's
+    sources (the cells may run elsewhere, or silence warnings): it runs on its numpy path (`estimators.agreement`)."""
+    from estimators import backend
+
+    for name in names:
+        if name in backend.COMPILED_METHODS:
+            backend.kernels_for(name)
 
 
 def reproduce(
