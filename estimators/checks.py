@@ -230,6 +230,18 @@ def _assert_raises(error: type[Exception], mentions: str, estimator: Estimator, 
     raise AssertionError(f"expected {error.__name__} (mentioning {mentions!r}); a transform was returned instead")
 
 
+def _warned_estimate(estimator: Estimator, inputs: dict) -> tuple[np.ndarray | None, bool]:
+    """The estimate under on_degenerate="warn" and whether an IllConditionedWarning came with it; (None, False)
+    when the estimator refused."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            T = estimator.estimate(**inputs, on_degenerate="warn")
+        except DegenerateInputError:
+            return None, False
+    return T, any(issubclass(w.category, IllConditionedWarning) for w in caught)
+
+
 # --- the checks -----------------------------------------------------------------------------------------
 
 
@@ -343,13 +355,8 @@ def check_does_not_trust_nearly_parallel_directions(estimator: Estimator) -> Non
         directions = _unit([0.0, 0.0, 1.0] + spread * rng.standard_normal((3, 3)))
         measured = _unit(directions @ scene.T[:3, :3].T + noise * rng.standard_normal((3, 3)))
         inputs = dict(scene.inputs, model_directions=directions, measured_directions=measured)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                T = estimator.estimate(**inputs, on_degenerate="warn")
-            except DegenerateInputError:
-                continue
-        if any(issubclass(w.category, IllConditionedWarning) for w in caught):
+        T, warned = _warned_estimate(estimator, inputs)
+        if T is None or warned:
             continue
         what = f"draw {draw}: three directions {spread:g} apart (noise {noise:g}) beside 40 points"
         _assert_transform_close(T, scene.T, scene.scale, MAX_IMPRECISION, what)
@@ -737,10 +744,6 @@ def check_lopsided_weights(estimator: Estimator) -> None:
     # One pair weighted 1e10 beside one of weight 1 (scipy's stand-in for an exact constraint): refused by default
     # as ill-conditioned, naming the weights; with on_degenerate="warn" an IllConditionedWarning and the rotation
     # within scipy's 1e-4 of the exactly constrained one (or the estimator's own DegenerateInputError).
-    import warnings
-
-    from .errors import IllConditionedWarning
-
     rng = np.random.default_rng(51)
     for _ in range(5):
         directions = random_rotations(rng, (4,))[:, 0]
@@ -749,13 +752,10 @@ def check_lopsided_weights(estimator: Estimator) -> None:
         measured = np.vstack([directions[2], 2 * directions[3], np.zeros(3)])
         inputs = {"model_points": model, "measured_points": measured, "point_weights": [1e10, 1, 1e10]}
         _assert_raises(DegenerateInputError, "weights concentrate", estimator, **inputs)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                T = estimator.estimate(**inputs, on_degenerate="warn")
-            except DegenerateInputError:
-                continue
-        assert any(issubclass(w.category, IllConditionedWarning) for w in caught), "no IllConditionedWarning"
+        T, warned = _warned_estimate(estimator, inputs)
+        if T is None:
+            continue
+        assert warned, "no IllConditionedWarning"
         off = float(np.abs(T[:3, :3] - R).max())
         assert off <= 1e-4, f"with on_degenerate='warn' the rotation is off by {off:.3g} (scipy allows 1e-4)"
 
