@@ -71,3 +71,15 @@ def paired_difference(
     difference = difference[np.isfinite(a) & np.isfinite(b)]
     median, low, high = median_interval(difference, confidence)
     return PairedDifference(median, low, high, len(difference))
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjustment: each p-value multiplied by the number of hypotheses not yet rejected before it
+    (in ascending order), made monotone and capped at 1. Rejecting where the adjusted p is below alpha keeps the
+    chance of any false rejection among all of them at most alpha, whatever their dependence."""
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p, kind="stable")
+    scaled = (len(p) - np.arange(len(p))) * p[order]
+    adjusted = np.empty_like(p)
+    adjusted[order] = np.minimum(np.maximum.accumulate(scaled), 1.0)
+    return adjusted

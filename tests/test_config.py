@@ -27,11 +27,11 @@ def test_shipped_configs_load():
 
 
 def test_a_kind_without_a_figure_refuses_one(tmp_path):
-    text = (CONFIG_DIR / "table3_aggregation.toml").read_text()
+    text = (CONFIG_DIR / "table3_readings.toml").read_text()
     text = text.replace("sizes = [5, 10, 20, 30]", 'sizes = [5, 10, 20, 30]\nfigure = "a.svg"')
     with pytest.raises(ConfigError) as error:
-        load(_write(tmp_path, text, name="table3_aggregation"))
-    assert "figure" in str(error.value) and "an aggregation experiment draws none" in str(error.value)
+        load(_write(tmp_path, text, name="table3_readings"))
+    assert "figure" in str(error.value) and "a readings experiment draws none" in str(error.value)
 
 
 def test_defaults_come_from_code(tmp_path):
@@ -66,7 +66,7 @@ identifiers = ["method"]
         (lambda t: t.replace("noise_draws = 20", "noise_draws = 1"), "trials.noise_draws", "at least 2"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = [5, 40]"), "sizes", "at most 32 points"),
         (lambda t: t.replace("sizes = [5, 10, 20, 30]", "sizes = []"), "sizes", "non-empty"),
-        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'geometry"),
+        (lambda t: t.replace('kind = "monte-carlo"', 'kind = "magic"'), "kind", "one of 'monte-carlo', 'readings', 'geometry"),
         (lambda t: t.replace('model = "feeder"', 'model = "teapot"'), "scene.model", "one of 'feeder'"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [3.0, 4.0]"), "motion.axis", "a list of 3"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [0, 0, 0]"), "motion.axis", "non-zero"),

@@ -24,10 +24,10 @@ SMALL = {
         "trials": {"point_sets": 3, "noise_draws": 4},
         "sensitivity": {"random_shapes": 1, "surface_shapes": 1, "replications": 100},
     },
-    "table3_aggregation": {
+    "table3_readings": {
         "sizes": [10, 30],
         "trials": {"point_sets": 3, "noise_draws": 4},
-        "aggregation_study": {"replications": 20},
+        "readings": {"replications": 1000, "exact_replications": 20},
     },
     "table3_svd_variants": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
     "fig4": {"sizes": [3, 6, 30, 2000], "timing": {"blocks": 6, "calls": 2}},

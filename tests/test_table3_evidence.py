@@ -12,7 +12,6 @@ import estimators
 from estimators.geometry import homogeneous, rotation_about
 from experiments import runner
 from experiments.config import CONFIG_DIR, load
-from experiments.kinds.aggregation import report as aggregation_report
 from experiments.kinds.historical import report as historical_report
 from experiments.kinds.montecarlo import report as table3_report
 from experiments.kinds.montecarlo import statistics
@@ -176,20 +175,6 @@ def test_table3_feasibility_is_the_probability_at_the_limit(table3_tables):
     for _, group in limits.groupby(["n_points", "parameter"]):
         ordered = group.sort_values("published")
         assert ordered.probability_at_most.is_monotonic_increasing
-
-
-def test_aggregation_verdicts_follow_the_data():
-    experiment = load(CONFIG_DIR / "table3_aggregation.toml")
-    columns = pd.DataFrame({
-        "hypothesis": ["single-set", "pooled-sd"], "cells": [16, 16], "consistent_cells": [9, 2],
-        "smallest_p": [0.01, 0.01], "column_distance": [3.0, 9.0], "column_p": [0.004, 0.004],
-    })  # fmt: skip
-    cells = pd.DataFrame({"hypothesis": ["single-set"], "n_points": [10], "parameter": ["x"], "published": [0.133],
-                          "median": [0.25], "low": [0.16], "high": [0.36], "p_value": [0.01]})  # fmt: skip
-    assert "No reading of the aggregation" in _joined(aggregation_report.verdicts(cells, columns, experiment))
-    likely = columns.assign(column_p=[0.3, 0.004])
-    text = _joined(aggregation_report.verdicts(cells, likely, experiment))
-    assert "consistent with** `single-set`" in text and "No reading" not in text
 
 
 def test_sensitivity_verdicts_follow_the_data():

@@ -35,7 +35,7 @@ class Kind:
 
 
 _PACKAGES = (
-    "montecarlo", "sensitivity", "aggregation", "historical", "timing", "noise", "degenerate", "mixed", "registration",
+    "montecarlo", "readings", "sensitivity", "historical", "timing", "noise", "degenerate", "mixed", "registration",
 )  # fmt: skip
 
 
