@@ -206,3 +206,19 @@ def test_the_report_reads_records_without_the_new_fields(tmp_path):
     text = _environment(tmp_path, {"table3": old, "fig4": missing})
     assert "`aaaaaaaaaaaa` (dirty): `table3`" in text and "not recorded (git is not installed): `fig4`" in text
     assert "x86_64, model not recorded" in text and "not recorded: `table3`" in text
+
+
+@needs_git
+def test_every_committed_result_set_was_made_from_a_clean_commit_of_this_repository():
+    """No committed result comes from uncommitted code: each set names a commit in this history and read no dirty
+    file (the CI's `diff --strict` refuses such a set too, on either side)."""
+    records = sorted((ROOT / "results").glob("*.provenance.json"))
+    assert records
+    for path in records:
+        record = json.loads(path.read_text())
+        assert record["git_commit"], f"{path.name} names no commit: {record.get('git_unavailable')}"
+        assert record.get("git_dirty_read", record.get("git_dirty_paths")) == [], f"{path.name} read dirty files"
+        assert not record["git_dirty"], f"{path.name} was made from a dirty tree"
+        if _git(ROOT, "rev-parse", "--is-shallow-repository") == "false":  # a shallow clone lacks older commits
+            found = subprocess.run(["git", "cat-file", "-e", f"{record['git_commit']}^{{commit}}"], cwd=ROOT)
+            assert found.returncode == 0, f"{path.name} names {record['git_commit']}, not a commit of this history"
