@@ -28,7 +28,7 @@ from ..montecarlo.statistics import (
 from . import AGGREGATIONS, METHODS, ORIGINS, SAMPLINGS
 
 MODEL_STREAM, EXACT_STREAM = 5, 6  # generators (seed, 5 or 6, sampling, N), apart from every other experiment's
-CHUNK_REPLICATIONS = 1000  # first-order replications simulated at once (about 30 MB of draws)
+CHUNK_REPLICATIONS = 2000  # first-order replications simulated at once (about 100 MB)
 SCALING_SIZES = (10, 30)  # theta's fall from N = 10 to 30, a feature of the published column
 ALPHA = 1 - CONFIDENCE
 
@@ -69,7 +69,7 @@ def rotation_covariance(sets: np.ndarray, R: np.ndarray, sigma: float) -> np.nda
     """(..., 3, 3): the first-order covariance of the rotation vector, sigma^2 (tr(S) I - S)^-1 for the centred
     scatter S of the rotated points (the points-only, equal-weight case of `estimators.covariance`)."""
     rotated = (sets - sets.mean(axis=-2, keepdims=True)) @ R.T
-    scatter = np.einsum("...ni,...nj->...ij", rotated, rotated)
+    scatter = np.swapaxes(rotated, -1, -2) @ rotated
     inertia = np.trace(scatter, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - scatter
     return sigma**2 * np.linalg.inv(inertia)
 
@@ -120,16 +120,18 @@ def set_statistics(rng: np.random.Generator, sets: np.ndarray, R: np.ndarray, si
 
 def aggregates(squares: np.ndarray, means: np.ndarray, draws: int) -> dict[str, np.ndarray]:
     """Every aggregation's value (..., 4) from each set's sum of squared deviations and mean (..., sets, 4)."""
+    squares = np.ascontiguousarray(np.moveaxis(squares, -2, -1))  # sets last: the reductions run along memory
+    means = np.moveaxis(means, -2, -1)
     set_sd = np.sqrt(squares / (draws - 1))
-    sets = squares.shape[-2]
-    between = ((means - means.mean(axis=-2, keepdims=True)) ** 2).sum(axis=-2)
+    sets = squares.shape[-1]
+    between = ((means - means.mean(axis=-1, keepdims=True)) ** 2).sum(axis=-1)
     return {
-        "mean_sd_ddof1": set_sd.mean(axis=-2),
-        "mean_sd_ddof0": np.sqrt(squares / draws).mean(axis=-2),
-        "median_sd": np.median(set_sd, axis=-2),
-        "single_set": set_sd[..., 0, :],
-        "pooled": np.sqrt((squares.sum(axis=-2) + draws * between) / (sets * draws - 1)),
-        "rms_sd": np.sqrt(squares.mean(axis=-2) / (draws - 1)),
+        "mean_sd_ddof1": set_sd.mean(axis=-1),
+        "mean_sd_ddof0": set_sd.mean(axis=-1) * np.sqrt((draws - 1) / draws),
+        "median_sd": np.median(set_sd, axis=-1),
+        "single_set": set_sd[..., 0],
+        "pooled": np.sqrt((squares.sum(axis=-1) + draws * between) / (sets * draws - 1)),
+        "rms_sd": np.sqrt(squares.mean(axis=-1) / (draws - 1)),
     }
 
 
@@ -141,6 +143,11 @@ def first_order_aggregates(experiment: Experiment, n: int, sampling: str) -> dic
     R, axis = _motion(experiment)
     rng = scenes.rng_for(experiment, MODEL_STREAM, SAMPLINGS.index(sampling), n)
     parts: dict[tuple[str, str], list[np.ndarray]] = {}
+    at = origins(vertices)
+    b = np.array([R @ o for o in at.values()])  # (origins, 3)
+    weights = [_cross_weights(v) for v in b]
+    E, F = (np.concatenate([w[k] for w in weights], axis=1) for k in (0, 1))  # (9, origins x 3)
+    B = np.concatenate([_cross_rows(v).T for v in b], axis=1)  # (3, origins x 3): w @ B is every b x w
     total = settings.readings.replications
     for start in range(0, total, CHUNK_REPLICATIONS):
         count = min(CHUNK_REPLICATIONS, total - start)
@@ -150,14 +157,27 @@ def first_order_aggregates(experiment: Experiment, n: int, sampling: str) -> dic
         g_squares = np.diagonal(scatter[..., 3:, 3:], axis1=-2, axis2=-1)
         theta_squares = (w_squares @ np.outer(axis, axis).reshape(9))[..., None]  # theta's error is u . w
         theta_mean = (mean[..., :3] @ axis)[..., None]
-        for origin, at in origins(vertices).items():
-            # The origin at o moves a by -R o, so the translation error is g - b x w with b = R o.
-            b = R @ at
-            E, F = _cross_weights(b)
-            squares = np.concatenate([g_squares - 2 * wg @ E + w_squares @ F, theta_squares], axis=-1)
-            means = np.concatenate([mean[..., 3:] - mean[..., :3] @ _cross_rows(b).T, theta_mean], axis=-1)
-            for aggregation, value in aggregates(squares, means, draws).items():
-                parts.setdefault((aggregation, origin), []).append(value)
+        # Every origin at once: at o, a moves by -R o, so the translation error is g - b x w with b = R o.
+        squares = np.concatenate(
+            [
+                g_squares[..., None, :]
+                - 2 * (wg @ E).reshape(count, sets, len(at), 3)
+                + (w_squares @ F).reshape(count, sets, len(at), 3),
+                np.broadcast_to(theta_squares[..., None, :], (count, sets, len(at), 1)),
+            ],
+            axis=-1,
+        )
+        means = np.concatenate(
+            [
+                mean[..., None, 3:] - (mean[..., :3] @ B).reshape(count, sets, len(at), 3),
+                np.broadcast_to(theta_mean[..., None, :], (count, sets, len(at), 1)),
+            ],
+            axis=-1,
+        )
+        values = aggregates(np.moveaxis(squares, 2, 1), np.moveaxis(means, 2, 1), draws)  # (count, origins, 4)
+        for aggregation, value in values.items():
+            for i, origin in enumerate(at):
+                parts.setdefault((aggregation, origin), []).append(value[:, i])
     degrees = np.array([1.0, 1.0, 1.0, np.degrees(1.0)])  # theta in degrees, as in Table 3
     return {reading: np.concatenate(value) * degrees for reading, value in parts.items()}
 
@@ -299,7 +319,7 @@ def check_statistics(exact: np.ndarray, model: np.ndarray) -> dict:
         "exact_median": float(np.median(exact)), "model_median": float(np.median(model)),
         "median_ratio": float(np.median(exact) / np.median(model)),
         "exact_in_range": float(((exact >= low) & (exact <= high)).mean()),
-        "ks_p": float(stats.ks_2samp(exact, model).pvalue),
+        "ks_p": float(stats.ks_2samp(exact, model, method="asymp").pvalue),  # exact p costs 100x, for no gain here
     }  # fmt: skip
 
 
