@@ -19,6 +19,8 @@ DESCRIPTIONS = {
     "pooled": "the sd of all sets x draws together",
     "rms_sd": "the root mean square of the sets' sds",
 }
+STABLE_SE = 0.005
+"""A range end whose standard error is at most this share of it keeps its two significant digits (mostly)."""
 AGREEMENT_KS_SHARE = 0.03
 """The first-order model stands in for full Monte Carlo when at most this share of the cells' Kolmogorov-Smirnov
 tests (exact against first-order replications) reject at 1% (1% expected by chance), and the exact replications fall
@@ -54,6 +56,8 @@ def section(ctx, experiment: Experiment) -> str:
         "replication's.",
         "",
         _check_sentence(check, study.exact_replications, study.estimator),
+        "",
+        _stability_sentence(cells, study.replications),
         "",
         f"Whole-column p of the published columns under each reading (origins: `corner` / `centroid` / "
         f"`box_centre`, then the best of all {len(ORIGINS)}):",
@@ -119,6 +123,18 @@ def _check_sentence(check: pd.DataFrame, exact_replications: int, estimator: str
         f"{rejected:.1%} of the cells (1% expected by chance); the medians differ by at most "
         f"{abs(worst.median_ratio - 1):.1%} ({reading_label(worst.aggregation, worst.origin, worst.sampling)}, "
         f"N = {worst.N} {LABELS[worst.parameter]})." + ("" if agrees else " The ranges below are first order only.")
+    )
+
+
+def _stability_sentence(cells: pd.DataFrame, replications: int) -> str:
+    """How far the range ends can move with another seed: their Monte Carlo standard errors."""
+    worst = cells.loc[cells.range_relative_se.idxmax()]
+    stable = float((cells.range_relative_se <= STABLE_SE).mean())
+    return (
+        f"With {replications:,} replications the Monte Carlo standard error of a range end is at most "
+        f"{STABLE_SE:.1%} of it (two significant digits hold) in {stable:.0%} of the cells; the largest, "
+        f"{worst.range_relative_se:.1%}, is in {reading_label(worst.aggregation, worst.origin, worst.sampling)} "
+        f"N = {worst.N} {LABELS[worst.parameter]}, where few replications reach the range's ends."
     )
 
 
