@@ -39,7 +39,7 @@ def section(ctx, experiment: Experiment) -> str:
     check = ctx.csv(experiment.outputs["check"].file)
     readings = len(AGGREGATIONS) * len(ORIGINS) * len(SAMPLINGS)
     lines = [
-        f"## Table 3 under every unstated reading of its protocol (`{experiment.name}`)",
+        f"### Table 3 under every unstated reading of its protocol (`{experiment.name}`)",
         "",
         "The paper states the protocol's sizes, sets, draws and noise, but not three choices that move every "
         f"number: how the {trials.point_sets} sets' sds become one (aggregation: "
@@ -64,7 +64,7 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         markdown_table(_columns_table(columns, 1 / (study.replications + 1))),
         "",
-        "### Which readings reproduce Table 3",
+        "#### Which readings reproduce Table 3",
         "",
         *verdicts(cells, columns, limits, 1 / (study.replications + 1)),
         "",
