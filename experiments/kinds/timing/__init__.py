@@ -1,7 +1,7 @@
 """The `timing` kind: Fig. 4 protocol: solution time against the number of samples."""
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ...sections import Protocol
 from .. import Kind
@@ -14,17 +14,22 @@ MIN_BLOCKS = 6
 class Timing:
     blocks: int = 9  # independent repeats per size, each the fastest of its calls; medians with 95% intervals
     calls: int = 5  # calls per block at least (of the estimator and, interleaved, of the reference A.T @ B)
-    large_calls: int = 1  # calls per block at least for sizes of at least `large_from` samples
-    block_seconds: float = 0.05  # more calls where they are fast: a block's fastest call outlasts short interference
+    large_calls: int = 3  # calls per block at least for sizes of at least `large_from` samples
+    block_seconds: float = 0.01  # more calls where they are fast: a block's fastest call outlasts short interference
     large_from: int = 100_000
-    batch_elements: int = 300_000  # samples per batched call: batch size = min(max_batch, this // n)
+    batch_elements: int = 300_000  # samples per batched call: batch size = min(max_batch, this // n, ...)
     max_batch: int = 1000
+    batch_seconds: float = 0.02  # ... and at most the problems one call of the estimator takes this long for
+    max_samples: dict[str, int] = field(default_factory=dict)  # estimator -> the largest size it is timed at
+    conditions_of: str = "dq"  # timed at the largest size under the benchmarks' conditions too ("" for none)
 
     def problems(self) -> list[tuple[str, str]]:
         counts = {k: v for k, v in dataclasses.asdict(self).items() if isinstance(v, int)}
         problems = [(k, "a positive integer") for k, v in counts.items() if v < 1]
-        if not self.block_seconds > 0:
-            problems.append(("block_seconds", "a positive number of seconds"))
+        problems += [(f"max_samples.{k}", "a positive integer") for k, v in self.max_samples.items() if v < 1]
+        for key in ("block_seconds", "batch_seconds"):
+            if not getattr(self, key) > 0:
+                problems.append((key, "a positive number of seconds"))
         if self.blocks < MIN_BLOCKS:
             problems.append(("blocks", f"at least {MIN_BLOCKS}, for a 95% interval on the median"))
         return problems
@@ -58,8 +63,22 @@ KIND = Kind(
             "batched_high_s",
             "batch_size",
             "blocks",
+            "clock",
         ),
         "blocks": ("estimator", "n_samples", "block", "single_s", "reference_s", "per_problem_batched_s"),
+        "conditions": (
+            "estimator",
+            "n_samples",
+            "condition",
+            "n_points",
+            "n_directions",
+            "threads",
+            "clock",
+            "median_s",
+            "low_s",
+            "high_s",
+            "blocks",
+        ),
     },
     draws_figure=True,
     package=__name__,
