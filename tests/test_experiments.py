@@ -120,24 +120,19 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
 
 
-def _perturbed(blocks: pd.DataFrame, table: pd.DataFrame, factor: float, seed: int) -> tuple:
-    """The timing tables of another run: every time scaled by a common factor (another machine), then each size's
-    median moved at random within its 95% interval (noise of the measured size); summaries recomputed."""
+def _preempted(blocks: pd.DataFrame, table: pd.DataFrame, rng: np.random.Generator, whole_block: bool) -> tuple:
+    """The timing tables of a run beside a busy process: a few blocks of every size (fewer than a quarter) slowed
+    1.5-3x, or one whole block (every size, every column) slowed 3x; summaries recomputed from the blocks."""
     from experiments.kinds.timing.run import intervals
 
-    rng = np.random.default_rng(seed)
-    shifts = table[["estimator", "n_samples"]].copy()
-    for name, (median, low, high) in {
-        "single_s": ("median_s", "low_s", "high_s"),
-        "per_problem_batched_s": ("per_problem_batched_s", "batched_low_s", "batched_high_s"),
-    }.items():
-        shifts[name] = rng.uniform((table[low] / table[median]).fillna(1), (table[high] / table[median]).fillna(1))
-    shift = blocks[["estimator", "n_samples"]].merge(shifts, on=["estimator", "n_samples"], how="left")
-    moved = blocks.assign(
-        single_s=factor * blocks.single_s * shift.single_s.to_numpy(),
-        per_problem_batched_s=factor * blocks.per_problem_batched_s * shift.per_problem_batched_s.to_numpy(),
-        reference_s=factor * blocks.reference_s,
-    )
+    factor = np.ones(len(blocks))
+    if whole_block:
+        factor[(blocks.block == rng.integers(blocks.block.max() + 1)).to_numpy()] = 3.0
+    else:
+        for _, rows in blocks.groupby(["estimator", "n_samples"]):
+            hit = rng.choice(rows.index.to_numpy(), size=rng.integers((len(rows) - 1) // 4 + 1), replace=False)
+            factor[blocks.index.get_indexer(hit)] = rng.uniform(1.5, 3.0, len(hit))
+    moved = blocks.assign(**{c: blocks[c] * factor for c in ("single_s", "reference_s", "per_problem_batched_s")})
     summary = table.set_index(["estimator", "n_samples"])
     rows = [{**summary.loc[key].to_dict(), "estimator": key[0], "n_samples": key[1], **intervals(group)}
             for key, group in moved.groupby(["estimator", "n_samples"])]  # fmt: skip
@@ -158,77 +153,121 @@ class _Tables:
 
 
 def _without_numbers(text: str) -> list[str]:
-    import re
-
     bullets = [line for line in text.splitlines() if line.startswith("- ")]
     return [re.sub(r"-?[\d,]*\.?\d+%?(?:-[\d.]+%)?", "#", line) for line in bullets]
 
 
-@pytest.mark.parametrize("factor", [0.4, 1.0, 2.5])
-def test_fig4_verdicts_hold_under_noise_of_the_measured_size(factor):
-    from experiments.config import all_configs
-    from experiments.kinds.timing import report as timing_report
-    from experiments.paths import CONFIG_DIR, RESULTS_DIR
+def _committed_fig4() -> tuple[Experiment, dict[str, pd.DataFrame]]:
+    """The shipped fig4 config and its committed tables (the conditions table empty where a set predates it)."""
+    from experiments.kinds.timing import KIND
+    from experiments.paths import RESULTS_DIR
 
     experiment = next(e for e in all_configs(CONFIG_DIR) if e.name == "fig4")
-    table, blocks = pd.read_csv(RESULTS_DIR / "fig4.csv"), pd.read_csv(RESULTS_DIR / "fig4_blocks.csv")
-    sizes = sorted(table.n_samples.unique())
-    judged = timing_report.verdicts(table, blocks, sizes, experiment.seed)
-    files = {"fig4.csv": table, "fig4_blocks.csv": blocks}
-    sentences = _without_numbers(timing_report.section(_Tables(files), experiment))
-    assert "the paper's claim for DQ: reproduces" in sentences[0]
-    for seed in range(3):
-        moved_blocks, moved_table = _perturbed(blocks, table, factor, seed)
-        moved_verdicts = timing_report.verdicts(moved_table, moved_blocks, sizes, experiment.seed)
-        # The guarantee (docs/design.md, Sec. 13): noise of the measured size moves a verdict at most to "not
-        # decided", never to its opposite; the paper's claim for dq, and the orderings, do not move at all here.
-        assert {k: v for k, v in moved_verdicts.items() if k != "linear_in_paper_range"} == {
-            k: v for k, v in judged.items() if k != "linear_in_paper_range"
-        }
-        for name, verdict in moved_verdicts["linear_in_paper_range"].items():
-            assert verdict in (judged["linear_in_paper_range"][name], "not decided"), name
-        moved = {"fig4.csv": moved_table, "fig4_blocks.csv": moved_blocks}
-        # Every sentence but the list of paper-range verdicts (checked above) keeps its words.
-        assert _beyond_paper_range(timing_report.section(_Tables(moved), experiment)) == _beyond_paper_range_of(
-            sentences
-        )
+    files = {}
+    for role, output in experiment.outputs.items():
+        path = RESULTS_DIR / output.file
+        files[output.file] = pd.read_csv(path) if path.is_file() else pd.DataFrame(columns=KIND.tables[role])
+    return experiment, files
 
 
-def _beyond_paper_range(text: str) -> list[str]:
-    return _beyond_paper_range_of(_without_numbers(text))
-
-
-def _beyond_paper_range_of(sentences: list[str]) -> list[str]:
-    return [s for s in sentences if not s.startswith("- Over ## samples")]  # "3-30" once numbers are stripped
-
-
-def test_fig4_verdicts_follow_the_intervals():
+@pytest.mark.parametrize("whole_block", [False, True])
+def test_fig4_verdicts_hold_under_preemption(whole_block):
+    """The guarantee (docs/design.md, Sec. 13): a busy neighbour that slows a few blocks, or one whole block, moves
+    no verdict and no sentence of the section, numbers aside."""
     from experiments.kinds.timing import report as timing_report
 
-    sizes = [3, 10, 30, 1000, 100000]
-    rng = np.random.default_rng(1)
+    experiment, files = _committed_fig4()
+    table, blocks = files["fig4.csv"], files["fig4_blocks.csv"]
+    sizes = sorted(table.n_samples.unique())
+    judged = timing_report.verdicts(table, blocks, sizes, experiment.seed)
+    sentences = _without_numbers(timing_report.section(_Tables(files), experiment))
+    assert judged["dq_slope"] == "linear" and "the paper's claim for DQ: reproduces" in sentences[0]
+    assert set(judged["paper_range"].values()) == {"flat"}
+    rng = np.random.default_rng(23)
+    for _ in range(5):
+        moved_blocks, moved_table = _preempted(blocks, table, rng, whole_block)
+        assert timing_report.verdicts(moved_table, moved_blocks, sizes, experiment.seed) == judged
+        moved = {**files, "fig4.csv": moved_table, "fig4_blocks.csv": moved_blocks}
+        assert _without_numbers(timing_report.section(_Tables(moved), experiment)) == sentences
 
-    def blocks_of(name, seconds, spread):
-        return pd.DataFrame([
-            {"estimator": name, "n_samples": n, "block": b, "single_s": t * (1 + spread * rng.standard_normal()),
-             "reference_s": 1e-6, "per_problem_batched_s": t / 10}
-            for n, t in zip(sizes, seconds, strict=True) for b in range(9)
-        ])  # fmt: skip
 
-    samples = np.array(sizes, float)
-    blocks = pd.concat([
-        blocks_of("affine", 4e-6 + 40e-9 * samples, 0.01),
-        blocks_of("quadratic", 4e-6 + 1e-12 * samples**2, 0.01),
-        blocks_of("noisy", 4e-6 + 40e-9 * samples * np.array([1, 1, 1, 1, 3.0]), 0.5),
+def _law_blocks(name: str, seconds: np.ndarray, sizes: list[int], spread: float) -> pd.DataFrame:
+    """9 blocks per size, slowed by 0 to `spread` in equal steps (interference only adds time)."""
+    return pd.DataFrame([
+        {"estimator": name, "n_samples": n, "block": b, "single_s": t * (1 + spread * b / 8),
+         "reference_s": 1e-6, "per_problem_batched_s": t / 10}
+        for n, t in zip(sizes, seconds, strict=True) for b in range(9)
     ])  # fmt: skip
-    fits = {name: timing_report.fit(group, sizes, seed=0) for name, group in blocks.groupby("estimator")}
-    assert fits["affine"].verdict == "linear" and fits["affine"].deviation.high < 0.05
-    assert fits["affine"].per_sample.low <= 40e-9 <= fits["affine"].per_sample.high
-    assert fits["quadratic"].verdict == "not linear"
-    assert fits["noisy"].verdict == "not decided", fits["noisy"].deviation
+
+
+def _law_table(blocks: pd.DataFrame) -> pd.DataFrame:
+    from experiments.kinds.timing.run import intervals
+
+    return pd.DataFrame([{"estimator": name, "n_samples": n, **intervals(group)}
+                         for (name, n), group in blocks.groupby(["estimator", "n_samples"])])  # fmt: skip
+
+
+FIG4_SIZES = [3, 10, 30, 1000, 10_000, 100_000, 1_000_000]
+
+
+@pytest.mark.parametrize(
+    ("law", "spread", "slope", "paper_range"),
+    [
+        (lambda n: 6e-6 + 25e-9 * n, 0.01, "linear", "flat"),  # a fixed cost and a linear per-sample cost
+        (lambda n: 6e-6 + 2.5e-9 * n * np.log(n), 0.01, "superlinear", "flat"),  # n log n, 1.09 over 1e4-1e6
+        (lambda n: 6e-6 + 80e-9 * n**0.9, 0.01, "sublinear", "flat"),
+        (lambda n: 6e-6 + 25e-9 * n * np.where(n == 1e6, 1.26, 1.0), 0.4, "not decided", "flat"),  # bent, spread
+        (lambda n: 1e-7 * n, 0.01, "linear", "grows"),  # no fixed cost: t(30) / t(3) = 10
+        (lambda n: 3e-6 + 1e-7 * n, 0.4, "linear", "not decided"),  # t(30) / t(3) = 1.82, the threshold, spread
+    ],
+)
+def test_fig4_verdicts_flip_with_the_data(law, spread, slope, paper_range):
+    """Each verdict follows data that really differ: the slope's band tells n from n log n, n^0.9 and a bent or
+    noisy line; the paper's range tells a fixed cost from a per-sample one."""
+    from experiments.kinds.timing import report as timing_report
+
+    samples = np.array(FIG4_SIZES, float)
+    blocks = _law_blocks("dq", law(samples), FIG4_SIZES, spread)
+    if spread > 0.1:  # a large spread only at the sizes the verdict under test reads
+        quiet = _law_blocks("dq", law(samples), FIG4_SIZES, 0.01)
+        at = blocks.n_samples >= 1000 if slope == "not decided" else blocks.n_samples <= 30
+        blocks = pd.concat([blocks[at], quiet[~at]])
+    judged = timing_report.verdicts(_law_table(blocks), blocks, FIG4_SIZES, seed=0)
+    assert judged["dq_slope"] == slope
+    assert judged["paper_range"] == {"dq": paper_range}
+
+
+def test_fig4_band_and_orderings_follow_their_inputs():
+    from experiments.kinds.timing import report as timing_report
+
+    # n log n's slope over 1e4-1e6 is 1.088, beyond the band; over 1e9-1e10 it is 1.044, inside: not told apart.
+    assert timing_report.tells_n_from_n_log_n([10_000, 100_000, 1_000_000])
+    assert not timing_report.tells_n_from_n_log_n([10**9, 10**10])
+    assert timing_report.model_slope([10_000, 1_000_000], lambda n: n * np.log(n)) == pytest.approx(1.088, abs=1e-3)
+    # The slope's sizes: where the fitted per-sample part is at least 90% of the call.
+    assert timing_report.per_sample_sizes(FIG4_SIZES, 6e-6, 25e-9) == [10_000, 100_000, 1_000_000]
+    assert timing_report.per_sample_sizes(FIG4_SIZES, 6e-6, -1e-9) == []
     rows = pd.DataFrame({"ratio": [5.0, 5.5, 20.0], "ratio_low": [4.5, 5.0, 18], "ratio_high": [5.5, 6.0, 22]},
                         index=["a", "b", "c"])  # fmt: skip
     assert timing_report.indistinguishable_from_fastest(rows, "ratio", "ratio_low", "ratio_high") == ["a", "b"]
+    rows.loc["b", "ratio_low"] = 9.0
+    assert timing_report.indistinguishable_from_fastest(rows, "ratio", "ratio_low", "ratio_high") == ["a"]
+
+
+def test_fig4_conditions_sentence_reads_the_conditions_table():
+    from experiments.kinds.timing import report as timing_report
+
+    rows = [("fig4", 500_000, 500_000, 1, 0.025), ("points", 1_000_000, 0, 1, 0.007),
+            ("points, all threads", 1_000_000, 0, 2, 0.0035), ("points alone", 500_000, 0, 1, 0.0035)]  # fmt: skip
+    conditions = pd.DataFrame([{"estimator": "dq", "n_samples": 1_000_000, "condition": c, "n_points": p,
+                                "n_directions": d, "threads": t, "median_s": s} for c, p, d, t, s in rows])  # fmt: skip
+    sentence = timing_report.conditions_sentence(conditions)
+    assert "25.0 ms here" in sentence and "7.0 ms on one" in sentence and "a factor 3.6 less" in sentence
+    assert (
+        "7.0 ns each), its unit directions 43.0 ns each" in sentence
+        and "on 2 threads the points took 3.5 ms" in sentence
+    )
+    assert "not explained" in timing_report.conditions_sentence(None)
 
 
 def test_points_only_estimators_get_points_only():

@@ -10,10 +10,11 @@ cases a referee would name:
 - over the paper's 3-30 samples, by the ratio of the 30-sample to the 3-sample time with its interval: flat (the
   fixed cost is most of a call) below `FLAT_RATIO`, growing above it, never "linear".
 
-Every time is the median over independent blocks, each the fastest of several calls (`run.py`), so one preempted
-call or block moves no verdict; categories are three-way (a verdict, its opposite, not decided) on intervals with
-margins far from the data. `verdicts` collects every judgement the section states; tests hold it fixed under
-preemption-like noise and flip it with data that really differ.
+Each block is the fastest of several calls on the calling thread's CPU clock (`run.py`), and the verdicts read
+each size's fastest block: interference (a busy neighbour's share of caches and memory, a preemption's refill) only
+ever adds time, so slowed blocks, however many short of all, move no verdict. Categories are three-way (a verdict,
+its opposite, not decided) on intervals with margins far from the data. `verdicts` collects every judgement the
+section states; tests hold it fixed under preemption-like noise and flip it with data that really differ.
 """
 
 from collections.abc import Callable
@@ -163,28 +164,30 @@ class Assessed:
 
 
 def assess(blocks: pd.DataFrame, first: int, last: int, seed: int) -> Assessed:
-    """The statistics of one estimator's blocks. Each size's time is the median of its blocks; a replicate resamples
-    the blocks of every size with replacement, so a preempted block weighs in a replicate as often as it was drawn."""
+    """The statistics of one estimator's blocks. Each size's time is its fastest block, the least disturbed; a
+    replicate resamples the blocks of every size with replacement and takes the fastest again, so the interval says
+    how far the statistic moves when the fastest block is left out (it stays put unless every block drawn was
+    slowed: under 1 in 10,000 replicates when 3 of 9 blocks were)."""
     table = blocks.pivot(index="n_samples", columns="block", values="single_s").sort_index()
     sizes = [int(n) for n in table.index]
     times = table.to_numpy()
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, times.shape[1], (BOOTSTRAP_REPLICATES, *times.shape))
-    replicates = np.median(np.take_along_axis(times[None], picks, axis=2), axis=2)
-    medians = np.median(times, axis=1)
-    fixed, per_sample_all = affine_fit(np.asarray(sizes, float), medians)
+    replicates = np.take_along_axis(times[None], picks, axis=2).min(axis=2)
+    fastest = times.min(axis=1)
+    fixed, per_sample_all = affine_fit(np.asarray(sizes, float), fastest)
     large = per_sample_sizes(sizes, fixed, per_sample_all)
     slope = per_sample = ratio = None
     if len(large) >= 2:
         at = [sizes.index(n) for n in large]
         samples = np.asarray(large, float)
-        slope = percentile_interval(float(log_slopes(samples, medians[at][None])[0]),
+        slope = percentile_interval(float(log_slopes(samples, fastest[at][None])[0]),
                                     log_slopes(samples, replicates[:, at]))  # fmt: skip
-        per_sample = percentile_interval(affine_fit(samples, medians[at])[1],
+        per_sample = percentile_interval(affine_fit(samples, fastest[at])[1],
                                          _weighted_fits(samples, replicates[:, at])[1])  # fmt: skip
     if first in sizes and last in sizes and first < last:
         i, j = sizes.index(first), sizes.index(last)
-        ratio = percentile_interval(float(medians[j] / medians[i]), replicates[:, j] / replicates[:, i])
+        ratio = percentile_interval(float(fastest[j] / fastest[i]), replicates[:, j] / replicates[:, i])
     return Assessed(fixed, per_sample_all, large, slope, per_sample, ratio)
 
 
@@ -343,16 +346,18 @@ def _protocol(experiment: Experiment, table: pd.DataFrame, first: int) -> str:
 
 def _method(first: int, last: int) -> str:
     return (
-        "The fixed cost is a least-squares fit of time = fixed + per sample x samples to an estimator's median times "
-        "over all its sizes, weighted for relative error; the sizes where the per-sample cost dominates are those "
-        f"where that fit's per-sample part is at least {PER_SAMPLE_SHARE:.0%} of the call. There the log-log slope "
-        "of time against samples (least squares on the medians) tells how the cost grows: 1 for a linear cost. "
-        f"Its interval, and those of the per-sample cost (the same affine fit over those sizes) and of the "
+        "The statistics below read each size's fastest block, the least disturbed (interference only ever adds "
+        "time; the medians above show the spread). The fixed cost is a least-squares fit of time = fixed + per "
+        "sample x samples to an estimator's fastest times over all its sizes, weighted for relative error; the "
+        "sizes where the per-sample cost dominates are those where that fit's per-sample part is at least "
+        f"{PER_SAMPLE_SHARE:.0%} of the call. There the log-log slope of time against samples (least squares) "
+        "tells how the cost grows: 1 for a linear cost. Its interval, and those of the per-sample cost (the same "
+        "affine fit over those sizes) and of the "
         f"{last} / {first} ratio, are {CONFIDENCE:.0%} percentile intervals from {BOOTSTRAP_REPLICATES:,} "
         "resamplings of the blocks of every size. A slope is linear when its whole interval lies within "
         f"{1 - LINEAR_BAND:g}-{1 + LINEAR_BAND:g}, superlinear or sublinear when it lies beyond, and not decided "
-        f"otherwise. Over the paper's range ({first}-{last}) a fixed cost per call dominates every estimator "
-        f"here, so no slope there is called linear: a call is flat when the whole interval of t({last}) / "
+        f"otherwise. Over the paper's range ({first}-{last}) a fixed cost per call can hide any per-sample law, "
+        f"so no slope there is called linear: a call is flat when the whole interval of t({last}) / "
         f"t({first}) lies below {FLAT_RATIO:.2f} (for an affine cost, the fixed part is then more than "
         f"{FIXED_MOST:.0%} of a {last}-sample call), grows when it lies above, and is not decided otherwise. The "
         "right panel of the figure shows the paper's range on linear axes."
