@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 import estimators
-from estimators.registry import bundled_names
+from estimators.registry import builtin_names, bundled_names
 from experiments import results, runner
 from experiments.cli import main
 from experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
@@ -115,7 +115,15 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
     for name, row in thirty.iterrows():
         expected = (15, 15) if estimators.get(name).supports_directions else (30, 0)  # points-only: all points
         assert (row.n_points, row.n_directions) == expected, name
-    assert (table.median_s > 0).all() and (table.per_problem_batched_s > 0).all()
+    assert (table.median_s > 0).all() and (table.clock == "thread CPU").all()
+    # A batch holds what single calls solve in batch_seconds: none for a slow peer at a large size, always for the
+    # built-ins here (they reach max_batch or batch_elements first).
+    assert ((table.per_problem_batched_s > 0) == (table.batch_size > 0)).all()
+    assert (table[table.estimator.isin(builtin_names())].batch_size > 0).all()
+    conditions = pd.read_csv(reproduced / "fig4_conditions.csv")
+    assert list(conditions.condition) == ["fig4", "points", "points, all threads", "points alone"]
+    assert (conditions.estimator == "dq").all() and (conditions.n_samples == 2000).all()
+    assert list(conditions.n_directions) == [1000, 0, 0, 0] and (conditions.median_s > 0).all()
     svg = (reproduced / "paper" / "fig4.svg").read_text()
     assert svg.startswith("<?xml") and "1.0 ms per sample" in svg
 
