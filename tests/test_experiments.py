@@ -18,7 +18,7 @@ from experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
 
 # Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
-    "table3": {"sizes": [5, 30], "trials": {"point_sets": 3, "noise_draws": 4}},
+    "table3": {"sizes": [5, 30], "trials": {"point_sets": 10, "noise_draws": 4}},  # 10 sets: intervals
     "table3_geometry": {
         "sizes": [10, 30],
         "trials": {"point_sets": 3, "noise_draws": 4},
@@ -69,11 +69,12 @@ def test_table3_statistics_are_the_documented_aggregation():
     from experiments import scenes
 
     experiment = small("table3")
+    sets = experiment.settings.trials.point_sets
     rng = scenes.rng_for(experiment, 5)
-    model_points = scenes.vertex_sets(rng, scenes.model_of(experiment.settings.scene), 5, 3)
+    model_points = scenes.vertex_sets(rng, scenes.model_of(experiment.settings.scene), 5, sets)
     measured = scenes.measure_points(rng, scenes.true_motion(experiment.settings.motion), model_points, 0.5, 4)
     x = np.array(
-        [[estimators.get("dq").estimate(model_points[i], measured[i, j])[0, 3] for j in range(4)] for i in range(3)]
+        [[estimators.get("dq").estimate(model_points[i], measured[i, j])[0, 3] for j in range(4)] for i in range(sets)]
     )
     row = runner.tables(experiment, ["dq"])["sd"].iloc[0]
     assert row.sd_x == pytest.approx(x.std(axis=1, ddof=1).mean(), rel=1e-12)
@@ -251,8 +252,10 @@ def test_provenance_records_config_code_and_machine(reproduced):
 
 def test_report_shows_published_and_regenerated_values(reproduced):
     report = (reproduced / "paper" / "report.md").read_text()
-    # N, parameter, regenerated (interval), first order, limit, published DQ, ratio (interval), verdict, SVD...
-    assert re.search(r"\| 5 \| x \| [0-9.]+ \([0-9.]+-[0-9.]+\) \| [0-9.]+ \| 0\.224 \| 0\.461 \| ", report)
+    # N, parameter, regenerated (interval), first order (range), p, protocol range, limit, published DQ, ...
+    interval = r"[0-9.]+ \([0-9.]+-[0-9.]+\)"
+    cells = rf"\| 5 \| x \| {interval} \| {interval}, p = [0-9.e-]+ \| [0-9.]+-[0-9.]+ \| 0\.224 \| 0\.461 \| "
+    assert re.search(cells, report)
     assert "| 1.434 |" in report and "| 3.013 |" in report
     assert "does not reproduce" in report and "reconstruction" in report
     assert "![Table 3 regenerated](table3.svg)" in report

@@ -14,8 +14,9 @@ from experiments import runner
 from experiments.config import CONFIG_DIR, load
 from experiments.kinds.aggregation import report as aggregation_report
 from experiments.kinds.historical import report as historical_report
+from experiments.kinds.montecarlo import PARAMETERS, statistics
 from experiments.kinds.montecarlo import report as table3_report
-from experiments.kinds.montecarlo import statistics
+from experiments.kinds.montecarlo import run as table3_run
 from experiments.kinds.sensitivity import report as sensitivity_report
 
 SIGMA, EXTENTS, AXIS = 0.5, (322.0, 84.0, 151.0), (3.0, 4.0, 6.0)
@@ -103,19 +104,48 @@ def test_no_point_set_in_the_box_beats_the_rotation_limit():
         assert closest <= 2
 
 
-def test_the_bootstrap_interval_covers_the_expected_aggregate():
-    # Gaussian estimates with a known sd per set: the 95% interval of the mean-of-set-sd covers its expectation
-    # in about 95% of replications (at least 85% of 200, a binomial bound at 1e-6).
+def test_the_set_bootstrap_interval_covers_the_expected_aggregate():
+    # Gaussian estimates with a known sd per set: the 95% interval of the mean-of-set-sd over resampled sets covers
+    # its expectation in about 95% of replications (at least 85% of 200, a binomial bound at 1e-6). The protocol's
+    # own replications are in tests/test_table3_coverage.py.
     rng = np.random.default_rng(2)
     sets, draws, replications = 10, 10, 200
     set_sd = rng.uniform(0.5, 2.0, (sets, 1, 4))
     expected = statistics.expected_mean_of_set_sd(set_sd[:, 0], draws, ddof=1)
     covered = np.zeros(4, dtype=int)
     for _ in range(replications):
-        parameters = set_sd * rng.standard_normal((sets, draws, 4))
-        low, high = statistics.percentile_interval(statistics.bootstrap_aggregates(parameters, 1, rng))
+        values = statistics.set_sd(set_sd * rng.standard_normal((sets, draws, 4)), 1)
+        chosen = statistics.resampled_sets(sets, rng)
+        low, high = statistics.studentized_interval(statistics.mean_and_se, (values,), chosen)
         covered += (low <= expected) & (expected <= high)
     assert covered.min() >= stats.binom.ppf(1e-6, replications, 0.95), covered
+
+
+def test_the_paired_ratio_interval_of_identical_columns_is_one():
+    rng = np.random.default_rng(4)
+    values = rng.uniform(0.5, 2.0, (25, 4))
+    chosen = statistics.resampled_sets(25, rng)
+    low, high = statistics.studentized_interval(statistics.ratio_and_se, (values, values), chosen)
+    assert (low == 1).all() and (high == 1).all()
+
+
+@pytest.mark.parametrize("value", [0.9, 1.0, 1.1])
+def test_the_conditional_distribution_matches_simulation(value):
+    rng = np.random.default_rng(8)
+    set_sd = rng.lognormal(0.0, 0.6, 25)  # unequal sets, as at N = 5
+    trials = 200_000
+    simulated = (set_sd * np.sqrt(rng.chisquare(19, (trials, 25)) / 19)).mean(axis=1)
+    scaled = value * float(np.median(simulated))
+    p, low, high = statistics.conditional_p_and_range(np.array([scaled]), set_sd, draws=20, ddof=1)
+    tail = min((simulated <= scaled).mean(), (simulated >= scaled).mean())
+    assert abs(p[0] - 2 * tail) <= 2 * _binomial_band(tail, trials)
+    assert np.quantile(simulated, 0.025) == pytest.approx(low, rel=2e-3)
+    assert np.quantile(simulated, 0.975) == pytest.approx(high, rel=2e-3)
+
+
+def test_holm_steps_down():
+    assert statistics.holm([0.01, 0.04, 0.03, 0.5]) == pytest.approx([0.04, 0.09, 0.09, 0.5])
+    assert statistics.holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
 
 
 # --- verdicts follow the data --------------------------------------------------------------------------------------
@@ -132,37 +162,111 @@ def _joined(lines: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _verdicts(tables, experiment, **replaced) -> str:
+    """The verdict text with some tables replaced (sd, agreement, limits, ranges)."""
+    ranges = replaced.get("ranges", table3_report.protocol_ranges(tables["seeds"], None)[0])
+    sd, agreement, limits = (replaced.get(role, tables[role]) for role in ("sd", "agreement", "limits"))
+    return _joined(table3_report.verdicts(sd, agreement, limits, ranges, experiment))
+
+
 def test_table3_verdicts_follow_the_data(table3_tables):
     experiment, tables = table3_tables
     sd, agreement, limits = tables["sd"], tables["agreement"], tables["limits"]
-    before = _joined(table3_report.verdicts(sd, agreement, limits, experiment))
+    before = _verdicts(tables, experiment)
     assert "give the same answer" in before and "does not reproduce" in before
 
     apart = agreement.copy()
     apart.loc[apart.estimator == "dq", "max_rotation_difference_deg"] = 1e-3
-    assert "give different answers" in _joined(table3_report.verdicts(sd, apart, limits, experiment))
+    assert "give different answers" in _verdicts(tables, experiment, agreement=apart)
 
     advantage = sd.copy()
     svd = advantage.estimator == "arun-svd"
     for p in "xyz":
         for column in (f"sd_{p}", f"sd_{p}_low", f"sd_{p}_high"):
             advantage.loc[svd, column] *= 10
-    assert "translation advantage reproduces" in _joined(
-        table3_report.verdicts(advantage, agreement, limits, experiment)
-    )
+    assert "translation advantage reproduces" in _verdicts(tables, experiment, sd=advantage)
 
-    wrong = sd.copy()
-    for p in ("x", "y", "z", "theta_deg"):
-        wrong[f"predicted_sd_{p}"] *= 1.5
-    assert "does not hold" in _joined(table3_report.verdicts(wrong, agreement, limits, experiment))
-
-    possible = limits.assign(probability_at_most=1.0)
-    text = _joined(table3_report.verdicts(sd, agreement, possible, experiment))
-    assert "Every published value is attainable" in text and "no geometry or origin" not in text
-    impossible = limits.assign(probability_at_most=1e-9)
-    assert f"**{len(limits)} published values no geometry or origin can produce**" in _joined(
-        table3_report.verdicts(sd, agreement, impossible, experiment)
+    possible = limits.assign(probability_at_most=1.0, probability_holm=1.0)
+    text = _verdicts(tables, experiment, limits=possible)
+    assert "Every published value is attainable** under the stated reading" in text and "no geometry" not in text
+    impossible = limits.assign(probability_at_most=1e-9, probability_holm=1e-8)
+    assert f"**{len(limits)} published values no geometry or origin can produce** under the stated reading" in (
+        _verdicts(tables, experiment, limits=impossible)
     )
+    # The raw P alone does not make a cell unattainable: the verdict is on the Holm-adjusted one.
+    raw_only = limits.assign(probability_at_most=1e-9, probability_holm=0.5)
+    assert "Every published value is attainable" in _verdicts(tables, experiment, limits=raw_only)
+
+
+def _rescaled(experiment, sd: pd.DataFrame, scale: float) -> pd.DataFrame:
+    """The sd table with every aggregate scaled and its conditional p recomputed from the same point sets."""
+    settings = experiment.settings
+    out = sd.copy()
+    for n in settings.sizes:
+        model_points, _, T_true = table3_run.protocol_draws(experiment, n)
+        sigma_k = statistics.predicted_set_sd(model_points, T_true, settings.noise.sigma)
+        rows = out.n_points == n
+        for i, p in enumerate(PARAMETERS):
+            values = out.loc[rows, f"sd_{p}"].to_numpy() * scale
+            out.loc[rows, f"sd_{p}"] = values
+            out.loc[rows, f"first_order_p_{p}"] = statistics.conditional_p_and_range(
+                values, sigma_k[:, i], settings.trials.noise_draws, settings.aggregation.ddof
+            )[0]
+    return out
+
+
+def test_the_first_order_check_has_power(table3_tables):
+    # Given the drawn point sets, a regenerated column 6% off its first-order distribution fails the whole-table
+    # test (Holm over the 16 cells), in either direction; the values as regenerated pass it.
+    experiment, tables = table3_tables
+    assert "first-order prediction holds" in _verdicts(tables, experiment)
+    for scale in (0.94, 1.06):
+        scaled = _rescaled(experiment, tables["sd"], scale)
+        assert "first-order prediction does not hold" in _verdicts(tables, experiment, sd=scaled), scale
+
+
+def test_the_reproduce_verdicts_follow_the_ranges(table3_tables):
+    experiment, tables = table3_tables
+    ranges, source = table3_report.protocol_ranges(tables["seeds"], None)
+    assert "seed spread" in source and set(ranges.method) == {"DQ", "SVD"} and len(ranges) == 32
+    svd = int(ranges[ranges.method == "SVD"].reproduced.sum())
+    assert f"Published SVD column: {svd} of 16 cells reproduce" in _verdicts(tables, experiment, ranges=ranges)
+    text = _verdicts(tables, experiment, ranges=ranges.assign(reproduced=True))
+    assert "Published SVD column: 16 of 16 cells reproduce" in text and "range at every N" in text
+
+
+def test_the_readings_study_replaces_the_seed_spread_when_present(table3_tables):
+    _, tables = table3_tables
+    readings = pd.DataFrame([
+        {"aggregation": aggregation, "origin": "corner", "sampling": "without", "N": 10, "parameter": "x",
+         "method": "DQ", "published": 0.133, "median": 0.25, "low": low, "high": 0.3, "p_value": 0.5,
+         "reproduced": reproduced}
+        for aggregation, low, reproduced in (("mean_sd_ddof1", 0.1, True), ("median_sd", 0.2, False))
+    ])  # fmt: skip
+    ranges, source = table3_report.protocol_ranges(tables["seeds"], readings)
+    assert "table3_readings.csv" in source
+    assert len(ranges) == 1 and ranges.iloc[0].low == 0.1 and bool(ranges.iloc[0].reproduced)
+
+
+def test_the_seed_spread_is_apart_from_the_config_seed(table3_tables):
+    experiment, tables = table3_tables
+    seeds = tables["seeds"]
+    assert (seeds.seeds == experiment.settings.seed_spread.seeds).all() and len(seeds) == 16
+    dq = tables["sd"][tables["sd"].estimator == "dq"].set_index("n_points")
+    for row in seeds.itertuples():
+        assert row.value == dq.loc[row.n_points, f"sd_{row.parameter}"]  # the config seed's own value
+        assert row.low < row.mean < row.high and row.sd > 0
+    first = table3_run.protocol_draws(experiment, 10, table3_run.SEED_SPREAD_STREAM, 0)[1]
+    assert not np.array_equal(first, table3_run.protocol_draws(experiment, 10)[1])
+
+
+def test_the_report_tables_follow_the_paper(table3_tables):
+    experiment, tables = table3_tables
+    layout = table3_report._paper_layout(tables["sd"], experiment.settings.sizes)
+    assert list(layout.columns[1:5]) == ["SVD x", "SVD y", "SVD z", "SVD theta (deg)"]
+    assert layout.loc[layout.N == 10, "DQ x"].iloc[0].startswith("0.133 / ")
+    collapsed = table3_report._estimators_table(tables["sd"], "dq", experiment.settings.sizes)
+    assert list(collapsed.N) == experiment.settings.sizes and (collapsed.estimator == "`arun-svd`").all()
 
 
 def test_table3_feasibility_is_the_probability_at_the_limit(table3_tables):
@@ -170,12 +274,24 @@ def test_table3_feasibility_is_the_probability_at_the_limit(table3_tables):
     limits = tables["limits"]
     # The published DQ x at N = 10 (0.133) lies below sigma / sqrt(10) = 0.158: not attainable.
     cell = limits[(limits.method == "DQ") & (limits.n_points == 10) & (limits.parameter == "x")].iloc[0]
-    assert cell.limit == pytest.approx(0.5 / np.sqrt(10), rel=1e-15) and cell.probability_at_most < 1e-3
+    assert cell.limit == pytest.approx(0.5 / np.sqrt(10), rel=1e-15) and cell.probability_holm < 1e-3
     assert "not attainable" in table3_report.feasibility(cell)
     # Probabilities grow with the published value, at a fixed limit.
     for _, group in limits.groupby(["n_points", "parameter"]):
         ordered = group.sort_values("published")
         assert ordered.probability_at_most.is_monotonic_increasing
+
+
+def test_table3_limits_state_each_distinct_published_value_once(table3_tables):
+    # 28 distinct values (the methods share their theta) in one family: Holm over all of them, every size at once.
+    _, tables = table3_tables
+    limits = tables["limits"]
+    assert len(limits) == len(set(zip(limits.n_points, limits.parameter, limits.published, strict=True))) == 28
+    assert (limits[limits.parameter == "theta_deg"].method == "SVD and DQ").all()
+    assert limits.probability_holm.to_numpy() == pytest.approx(statistics.holm(limits.probability_at_most))
+    assert (limits.probability_holm >= limits.probability_at_most).all()
+    for method in ("SVD", "DQ"):
+        assert table3_report._limit_of(limits, method, 10, "theta_deg").method == "SVD and DQ"
 
 
 def test_aggregation_verdicts_follow_the_data():

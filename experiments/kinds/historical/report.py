@@ -54,7 +54,8 @@ def section(ctx, experiment: Experiment) -> str:
         f"(seed {experiment.seed}, the same as `table3`) beside `{reference}`. The published SVD column has three "
         f"features: the same theta as DQ, y the largest translation sd at every N, and SVD/DQ ratios of "
         f"{_published_ratios(sizes)} in translation. A variant reproduces a ratio when the published SVD/DQ ratio "
-        f"lies in the 95% interval of its ratio to `{reference}` (paired bootstrap over the sets and draws).",
+        f"lies in the 95% interval of its ratio to `{reference}` (paired "
+        "bootstrap-t over the point sets, each with its draws).",
         "",
         markdown_table(summary),
         "",

@@ -8,10 +8,13 @@ from ...trials import estimate_each, failure_summary
 from ..montecarlo import PARAMETERS
 from ..montecarlo.run import bootstrap_rng, protocol_draws
 from ..montecarlo.statistics import (
-    bootstrap_aggregates,
     estimated_parameters,
+    mean_and_se,
     mean_of_set_sd_of_valid,
-    percentile_interval,
+    ratio_and_se,
+    resampled_sets,
+    set_sd,
+    studentized_interval,
 )
 
 
@@ -30,20 +33,21 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     flat_model = np.broadcast_to(model_points[:, None], measured.shape).reshape(-1, n, 3)
     reference = settings.historical.reference
     order = [reference, *(name for name in names if name != reference)]
-    results, resampled = {}, {}
+    results = {}
     for name in order:
         T, outcomes = estimate_each(name, model_points=flat_model, measured_points=measured.reshape(-1, n, 3))
-        parameters = estimated_parameters(T).reshape(sets, draws, 4)
-        results[name] = (parameters, outcomes)
-        resampled[name] = bootstrap_aggregates(parameters, ddof, bootstrap_rng(experiment, n), mean_of_set_sd_of_valid)
+        results[name] = (estimated_parameters(T).reshape(sets, draws, 4), outcomes)
+    # One resampling of the point sets for every estimator: the intervals and ratios are paired, like the draws.
+    chosen = resampled_sets(sets, bootstrap_rng(experiment, n))
+    reference_sd = set_sd(results[reference][0], ddof)
     reference_value = mean_of_set_sd_of_valid(results[reference][0], ddof)
     rows = []
     for name in names:
         parameters, outcomes = results[name]
         value = mean_of_set_sd_of_valid(parameters, ddof)
-        low, high = percentile_interval(resampled[name])
+        low, high = studentized_interval(mean_and_se, (set_sd(parameters, ddof),), chosen)
         ratio = value / reference_value
-        ratio_low, ratio_high = percentile_interval(resampled[name] / resampled[reference])
+        ratio_low, ratio_high = studentized_interval(ratio_and_se, (set_sd(parameters, ddof), reference_sd), chosen)
         row = {"estimator": name, "n_points": n, "trials": len(outcomes), "failed": sum(bool(o) for o in outcomes),
                "failures": failure_summary(outcomes)}  # fmt: skip
         for i, p in enumerate(PARAMETERS):

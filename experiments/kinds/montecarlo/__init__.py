@@ -36,16 +36,29 @@ class Aggregation:
 
 
 @dataclass(frozen=True)
+class SeedSpread:
+    # Every cell over independent replications of the whole protocol, beside the config seed's value.
+    seeds: int = 100
+    estimator: str = "dq"  # with points only every exact estimator gives the same estimates to rounding
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [("seeds", "at least 40 (a central 95% range needs one beyond each end)")] if self.seeds < 40 else []
+
+
+@dataclass(frozen=True)
 class Settings(Protocol):
     """The config keys of a monte-carlo experiment beside the common ones."""
 
     trials: Trials = Trials()
     aggregation: Aggregation = Aggregation()
+    seed_spread: SeedSpread = SeedSpread()
 
     def problems(self) -> list[tuple[str, str]]:
         out = super().problems()
         if self.scene.features != "points":
             out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
+        if self.trials.point_sets < 2:
+            out.append(("trials", "at least 2 point sets (the intervals resample the sets)"))
         return out
 
 
@@ -66,6 +79,7 @@ KIND = Kind(
             "pooled_sd_theta_deg",
             *(f"sd_{p}_{end}" for p in PARAMETERS for end in ("low", "high")),
             *(f"predicted_sd_{p}" for p in PARAMETERS),
+            *(f"first_order_{what}_{p}" for p in PARAMETERS for what in ("p", "low", "high")),
         ),
         "agreement": (
             "estimator",
@@ -82,7 +96,9 @@ KIND = Kind(
             "limit",
             "expected_at_limit",
             "probability_at_most",
+            "probability_holm",
         ),
+        "seeds": ("n_points", "parameter", "estimator", "seeds", "value", "mean", "sd", "low", "high"),
     },
     draws_figure=True,
     package=__name__,

@@ -13,13 +13,21 @@ from ...markdown import table as markdown_table
 from ...models import feeder
 from ...stats import SAME_TO_ROUNDING_DEG
 from . import PARAMETERS
+from .statistics import holm
 
 LABELS = {"x": "x", "y": "y", "z": "z", "theta_deg": "theta (deg)"}
 NOT_ATTAINABLE = 1e-3
 """A published value the stated aggregation reaches with probability below this, even with every point set at
 the limit of the protocol, is called not attainable; below UNLIKELY, unlikely."""
 UNLIKELY = 0.05
+FIRST_ORDER_ALPHA = 0.05
+"""The whole table departs from the first-order prediction when a cell's Holm-adjusted p falls below this."""
 REGENERATED = "dq"  # the estimator whose column stands for all the exact ones (they agree to rounding)
+STATED_READING = "the mean over the point sets of each set's sd, ddof 1"
+READINGS_FILE = "table3_readings.csv"
+"""The crossed readings study's cells; its stated-reading rows give each published cell's protocol range."""
+STATED = {"aggregation": "mean_sd_ddof1", "origin": "corner", "sampling": "without"}
+METHODS = {"DQ": REGENERATED, "SVD": "arun-svd"}  # the published column and the estimator regenerating it
 
 
 def section(ctx, experiment: Experiment) -> str:
@@ -28,6 +36,9 @@ def section(ctx, experiment: Experiment) -> str:
     sd = ctx.csv(experiment.outputs["sd"].file)
     agreement = ctx.csv(experiment.outputs["agreement"].file)
     limits = ctx.csv(experiment.outputs["limits"].file)
+    seeds = ctx.csv(experiment.outputs["seeds"].file)
+    readings = ctx.csv(READINGS_FILE) if (ctx.results_dir / READINGS_FILE).is_file() else None
+    ranges, source = protocol_ranges(seeds, readings)
     m, t = settings.motion, settings.trials
     shown = REGENERATED if REGENERATED in set(sd.estimator) else sorted(sd.estimator)[0]
     lines = [
@@ -42,27 +53,42 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         f"Aggregation (the paper says only that the standard deviations are computed from each set's "
         f"{t.noise_draws} draws): the standard deviation (ddof = {settings.aggregation.ddof}) over the "
-        f"{t.noise_draws} noise draws of each point set, averaged over the {t.point_sets} sets. theta is the "
-        "rotation angle of the estimated rotation, in degrees.",
+        f"{t.noise_draws} noise draws of each point set, averaged over the {t.point_sets} sets: the stated "
+        "reading below. theta is the rotation angle of the estimated rotation, in degrees.",
         "",
         f"![Table 3 regenerated]({ctx.link(experiment.figure)})" if experiment.figure else "",
         "",
-        "Per cell: the regenerated value with its 95% interval (bootstrap over the point sets and, within each, "
-        "the draws); the first-order prediction, the expected value of the same aggregate for the same point "
-        "sets from `estimators.covariance` (the Cramer-Rao bound, Sec. 15 of the design notes); the limit, the "
-        "lowest first-order sd that any N points in the Feeder's box allow, for any origin and any order of the "
-        "box's sides; the published value with the ratio regenerated / published and its interval; and whether "
-        f"the stated aggregation can fall to the published value: P is the probability that it does even with "
-        f"every point set at the limit (not attainable below P = {NOT_ATTAINABLE:g}, unlikely below "
-        f"{UNLIKELY:g}). The SVD columns compare `arun-svd` with the published SVD.",
+        "The paper's layout, published / regenerated (`arun-svd` for SVD, `dq` for DQ):",
         "",
-        markdown_table(_cells_table(sd, limits, shown, settings.sizes)),
+        markdown_table(_paper_layout(sd, settings.sizes)),
+        "",
+        f"Per cell: the regenerated value with its 95% interval for the protocol's expected value (bootstrap-t "
+        f"over the point sets, each resampled with its draws; tests/test_table3_coverage.py measures its "
+        f"coverage, which falls short of 95% at N = 5); the first-order prediction, the expected value of the "
+        f"same aggregate for the same point sets from `estimators.covariance` (the Cramer-Rao bound, Sec. 15 of "
+        f"the design notes), with the central 95% range of the aggregate given those sets and the two-sided p of "
+        f"the regenerated value in it; the protocol's range, where 95% of replications of the whole protocol "
+        f"fall under the stated reading ({source}); the limit, the lowest first-order sd that any N points in "
+        f"the Feeder's box allow, for any origin and any order of the box's sides; the published values, each "
+        f"with whether it reproduces (inside the protocol's range); for DQ, whether the stated aggregation can "
+        f"fall to it at all: P is the probability that it does even with every point set at the limit, raw and "
+        f"Holm-adjusted over the {len(limits)} distinct published values (not attainable below adjusted P = "
+        f"{NOT_ATTAINABLE:g}, unlikely below {UNLIKELY:g}); for SVD, `arun-svd` / published.",
+        "",
+        markdown_table(_cells_table(sd, limits, ranges, shown, settings.sizes)),
         "",
         _agreement_sentence(sd, shown),
         "",
-        "Every estimator's regenerated values, with their 95% intervals:",
+        f"Every estimator against `{shown}` (the rows of every estimator are in "
+        f"[{experiment.outputs['sd'].file}]({ctx.link(experiment.outputs['sd'].file)})):",
         "",
-        markdown_table(_estimators_table(sd, settings.sizes)),
+        markdown_table(_estimators_table(sd, shown, settings.sizes)),
+        "",
+        f"Seed spread: each cell of `{seeds.estimator.iloc[0]}` over {seeds.seeds.iloc[0]} independent "
+        f"replications of the whole protocol (streams apart from seed {experiment.seed}'s draws; with points "
+        "only every exact estimator gives the same estimates to rounding, so one stands for all):",
+        "",
+        markdown_table(_seeds_table(seeds, experiment.seed)),
         "",
     ]
     pooled = sd[sd.estimator == shown][["n_points", *(f"pooled_sd_{p}" for p in PARAMETERS)]].copy()
@@ -76,9 +102,37 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         "### What reproduces and what does not",
         "",
-        *verdicts(sd, agreement, limits, experiment),
+        *verdicts(sd, agreement, limits, ranges, experiment, source),
     ]
     return "\n".join(lines) + "\n"
+
+
+def protocol_ranges(seeds: pd.DataFrame, readings: pd.DataFrame | None) -> tuple[pd.DataFrame, str]:
+    """(n_points, parameter, method, low, high, reproduced per published cell; where the ranges come from): the
+    readings study's stated-reading rows when it ran, else the seed spread, whose replications are exactly
+    replications of the stated protocol (a coarser but exact range)."""
+    paper = published.table3()
+    if readings is not None:
+        stated = readings[(readings[list(STATED)] == pd.Series(STATED)).all(axis=1)]
+        frame = stated.rename(columns={"N": "n_points"})[["n_points", "parameter", "method", "published", "low",
+                                                           "high", "reproduced"]].copy()  # fmt: skip
+        frame["reproduced"] = frame.reproduced.astype(str).str.lower() == "true"
+        return frame.reset_index(drop=True), f"from the readings study, `{READINGS_FILE}`"
+    rows = []
+    for r in seeds.itertuples():
+        for method in METHODS:
+            cell = paper[(paper.method == method) & (paper.n_points == r.n_points)]
+            if cell.empty:
+                continue
+            value = float(cell[f"sd_{r.parameter}"].iloc[0])
+            rows.append([r.n_points, r.parameter, method, value, r.low, r.high, bool(r.low <= value <= r.high)])
+    frame = pd.DataFrame(rows, columns=["n_points", "parameter", "method", "published", "low", "high", "reproduced"])
+    return frame, f"2.5-97.5% quantiles of the {seeds.seeds.iloc[0]}-replication seed spread below"
+
+
+def _range_of(ranges: pd.DataFrame, method: str, n: int, p: str):
+    cell = ranges[(ranges.method == method) & (ranges.n_points == n) & (ranges.parameter == p)]
+    return None if cell.empty else cell.iloc[0]
 
 
 def _interval(value: float, low: float, high: float) -> str:
@@ -86,44 +140,102 @@ def _interval(value: float, low: float, high: float) -> str:
 
 
 def feasibility(row) -> str:
-    """The verdict on one published cell, from the probability of reaching it at the limit."""
-    if row.probability_at_most < NOT_ATTAINABLE:
-        return f"**not attainable** (P = {row.probability_at_most:.1g})"
-    if row.probability_at_most < UNLIKELY:
-        return f"unlikely (P = {row.probability_at_most:.2g})"
-    return "attainable"
+    """The verdict on one published cell, from the Holm-adjusted probability of reaching it at the limit."""
+    p = f"P = {row.probability_at_most:.2g}, Holm {row.probability_holm:.2g}"
+    if row.probability_holm < NOT_ATTAINABLE:
+        return f"**not attainable** ({p})"
+    if row.probability_holm < UNLIKELY:
+        return f"unlikely ({p})"
+    return f"attainable ({p})"
 
 
-def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, shown: str, sizes: list[int]) -> pd.DataFrame:
+def _limit_of(limits: pd.DataFrame, method: str, n: int, p: str):
+    """The limits row of one published cell: its own, or the one both methods share."""
+    cell = limits[(limits.n_points == n) & (limits.parameter == p)
+                  & limits.method.str.split(" and ").map(lambda methods: method in methods)]  # fmt: skip
+    return None if cell.empty else cell.iloc[0]
+
+
+def _reproduces(cell) -> str:
+    return "-" if cell is None else ("**yes**" if cell.reproduced else "no")
+
+
+def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, shown: str,
+                 sizes: list[int]) -> pd.DataFrame:  # fmt: skip
     rows = []
     for n in sizes:
+        ours = sd[(sd.estimator == shown) & (sd.n_points == n)].iloc[0]
+        svd = sd[(sd.estimator == METHODS["SVD"]) & (sd.n_points == n)]
         for p in PARAMETERS:
-            ours = sd[(sd.estimator == shown) & (sd.n_points == n)].iloc[0]
+            dq_range, svd_range = _range_of(ranges, "DQ", n, p), _range_of(ranges, "SVD", n, p)
+            stated = dq_range if dq_range is not None else svd_range
+            dq_limit = _limit_of(limits, "DQ", n, p)
+            first_order = _interval(ours[f"predicted_sd_{p}"], ours[f"first_order_low_{p}"],
+                                    ours[f"first_order_high_{p}"])  # fmt: skip
             row = [n, LABELS[p], _interval(ours[f"sd_{p}"], ours[f"sd_{p}_low"], ours[f"sd_{p}_high"]),
-                   number(ours[f"predicted_sd_{p}"])]  # fmt: skip
-            cell = limits[(limits.n_points == n) & (limits.parameter == p)].set_index("method")
-            row.append(number(cell.limit.iloc[0]) if len(cell) else "-")
-            for method, name in (("DQ", shown), ("SVD", "arun-svd")):
-                estimate = sd[(sd.estimator == name) & (sd.n_points == n)]
-                if method not in cell.index or estimate.empty:
-                    row += ["-", "-", "-"]
-                    continue
-                value, e = cell.loc[method, "published"], estimate.iloc[0]
-                ratio = _interval(e[f"sd_{p}"] / value, e[f"sd_{p}_low"] / value, e[f"sd_{p}_high"] / value)
-                row += [number(value), ratio, feasibility(cell.loc[method])]
+                   f"{first_order}, p = {ours[f'first_order_p_{p}']:.2g}",
+                   "-" if stated is None else f"{number(stated.low)}-{number(stated.high)}",
+                   "-" if dq_limit is None else number(dq_limit.limit)]  # fmt: skip
+            row += (
+                ["-", "-", "-"]
+                if dq_range is None
+                else [
+                    number(dq_range.published),
+                    _reproduces(dq_range),
+                    feasibility(dq_limit) if dq_limit is not None else "-",
+                ]
+            )
+            if svd_range is None or svd.empty:
+                row += ["-", "-", "-"]
+            else:
+                ratio = svd.iloc[0][f"sd_{p}"] / svd_range.published
+                row += [number(svd_range.published), f"{ratio:.2f}", _reproduces(svd_range)]
             rows.append(row)
-    columns = ["N", "parameter", f"`{shown}` (95%)", "first order", "limit", "published DQ", "ratio (95%)",
-               "DQ attainable?", "published SVD", "`arun-svd` ratio (95%)", "SVD attainable?"]  # fmt: skip
+    columns = ["N", "parameter", f"`{shown}` (95%)", "first order (95% given the sets), p", "protocol range",
+               "limit", "published DQ", "DQ reproduces?", "DQ attainable?", "published SVD",
+               "`arun-svd` / published", "SVD reproduces?"]  # fmt: skip
     return pd.DataFrame(rows, columns=columns)
 
 
-def _estimators_table(sd: pd.DataFrame, sizes: list[int]) -> pd.DataFrame:
+def _paper_layout(sd: pd.DataFrame, sizes: list[int]) -> pd.DataFrame:
+    """Rows N; SVD x y z theta | DQ x y z theta, each cell published / regenerated."""
+    paper = published.table3()
     rows = []
     for n in sizes:
-        for row in sd[sd.n_points == n].to_dict("records"):
-            cells = [_interval(row[f"sd_{p}"], row[f"sd_{p}_low"], row[f"sd_{p}_high"]) for p in PARAMETERS]
-            rows.append([n, f"`{row['estimator']}`", *cells])
-    return pd.DataFrame(rows, columns=["N", "estimator", *(LABELS[p] for p in PARAMETERS)])
+        row = [n]
+        for method in ("SVD", "DQ"):
+            pub = paper[(paper.method == method) & (paper.n_points == n)]
+            ours = sd[(sd.estimator == METHODS[method]) & (sd.n_points == n)]
+            for p in PARAMETERS:
+                left = number(pub[f"sd_{p}"].iloc[0]) if len(pub) else "-"
+                right = number(ours[f"sd_{p}"].iloc[0]) if len(ours) else "-"
+                row.append(f"{left} / {right}")
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["N", *(f"{m} {LABELS[p]}" for m in ("SVD", "DQ") for p in PARAMETERS)])
+
+
+def _estimators_table(sd: pd.DataFrame, shown: str, sizes: list[int]) -> pd.DataFrame:
+    """One line per N: the largest relative difference of any estimator's aggregate from `shown`'s, and whose."""
+    rows = []
+    for n in sizes:
+        at_n = sd[sd.n_points == n].set_index("estimator")
+        columns = [f"sd_{p}" for p in PARAMETERS]
+        relative = (at_n[columns] / at_n.loc[shown, columns] - 1).abs().drop(index=shown)
+        if relative.empty:
+            continue
+        name, column = relative.stack().idxmax()
+        rows.append([n, len(relative), f"{relative.loc[name, column]:.1g}", f"`{name}`",
+                     LABELS[column.removeprefix("sd_")]])  # fmt: skip
+    return pd.DataFrame(rows, columns=["N", "other estimators", "largest relative difference", "estimator",
+                                       "parameter"])  # fmt: skip
+
+
+def _seeds_table(seeds: pd.DataFrame, seed: int) -> pd.DataFrame:
+    rows = [[r.n_points, LABELS[r.parameter], number(r.value), f"{number(r.mean)} +- {number(r.sd)}",
+             f"{number(r.low)}-{number(r.high)}", "yes" if r.low <= r.value <= r.high else "**no**"]
+            for r in seeds.itertuples()]  # fmt: skip
+    return pd.DataFrame(rows, columns=["N", "parameter", f"seed {seed}", "mean +- sd over seeds", "central 95%",
+                                       f"seed {seed} inside?"])  # fmt: skip
 
 
 def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
@@ -141,7 +253,8 @@ def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
     )
 
 
-def verdicts(sd: pd.DataFrame, agreement: pd.DataFrame, limits: pd.DataFrame, experiment: Experiment) -> list[str]:
+def verdicts(sd: pd.DataFrame, agreement: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame,
+             experiment: Experiment, source: str = "") -> list[str]:  # fmt: skip
     """The section's conclusions, each from the data by a condition stated here."""
     lines = []
     names = set(sd.estimator)
@@ -152,8 +265,9 @@ def verdicts(sd: pd.DataFrame, agreement: pd.DataFrame, limits: pd.DataFrame, ex
         lines.append("- `dq` and `arun-svd` are not both in the results, so the two methods cannot be compared.")
     shown = REGENERATED if REGENERATED in names else sorted(names)[0]
     lines += _prediction(sd, shown)
+    lines += _reproduced(ranges, source)
     lines += _infeasible(limits)
-    lines += _rotation(sd, shown, experiment)
+    lines += _rotation(sd, ranges, shown, experiment)
     lines += [
         "- **The Feeder is a reconstruction.** The paper publishes only its vertex count and size; how much its "
         "geometry and origin can move these numbers is measured in the sensitivity study below, and the limits "
@@ -211,18 +325,22 @@ def _translation_advantage(sd: pd.DataFrame, experiment: Experiment) -> list[str
 
 
 def _prediction(sd: pd.DataFrame, shown: str) -> list[str]:
+    """Each cell's aggregate against its first-order distribution given the drawn point sets; the whole table
+    departs when any cell's Holm-adjusted p (over the cells) falls below FIRST_ORDER_ALPHA."""
     rows = sd[sd.estimator == shown]
-    inside, cells = 0, 0
-    worst = 0.0
-    for p in PARAMETERS:
-        inside += int(((rows[f"predicted_sd_{p}"] >= rows[f"sd_{p}_low"])
-                       & (rows[f"predicted_sd_{p}"] <= rows[f"sd_{p}_high"])).sum())  # fmt: skip
-        cells += len(rows)
-        worst = max(worst, float((rows[f"sd_{p}"] / rows[f"predicted_sd_{p}"] - 1).abs().max()))
-    holds = inside >= 0.9 * cells  # a 95% interval misses the truth in about 1 cell of 20 by chance
+    p = np.concatenate([rows[f"first_order_p_{q}"].to_numpy() for q in PARAMETERS])
+    cells = [f"N = {n} {LABELS[q]}" for q in PARAMETERS for n in rows.n_points]
+    adjusted = holm(p)
+    worst = int(np.argmin(adjusted))
+    departure = max(float((rows[f"sd_{q}"] / rows[f"predicted_sd_{q}"] - 1).abs().max()) for q in PARAMETERS)
+    holds = adjusted.min() >= FIRST_ORDER_ALPHA
     return [
-        f"- **The first-order prediction {'holds' if holds else 'does not hold'}:** it lies inside the regenerated "
-        f"95% interval in {inside} of {cells} cells (the largest departure is {worst:.0%})"
+        f"- **The first-order prediction {'holds' if holds else 'does not hold'}** given the drawn point sets: "
+        f"each cell's regenerated aggregate is placed in its first-order distribution for those sets (each set's "
+        f"sd is its predicted sd times a chi variable), two-sided p from {p.min():.2g} to {p.max():.2g}; the "
+        f"smallest Holm-adjusted p over the {len(p)} cells is {adjusted[worst]:.2g} ({cells[worst]}), "
+        f"{'not below' if holds else 'below'} {FIRST_ORDER_ALPHA:g} (the largest departure from the expected "
+        f"value is {departure:.0%})"
         + (
             ", so the regenerated spread is what the noise model implies: the protocol is run as stated."
             if holds
@@ -231,32 +349,53 @@ def _prediction(sd: pd.DataFrame, shown: str) -> list[str]:
     ]
 
 
+def _reproduced(ranges: pd.DataFrame, source: str) -> list[str]:
+    """Per published column: the cells inside the protocol's range under the stated reading."""
+    lines = []
+    for method in ("DQ", "SVD"):
+        cells = ranges[ranges.method == method]
+        if cells.empty:
+            continue
+        inside = cells[cells.reproduced]
+        listing = ", ".join(f"N = {r.n_points} {LABELS[r.parameter]}" for r in inside.itertuples())
+        lines.append(
+            f"- **Published {method} column: {len(inside)} of {len(cells)} cells reproduce** under the stated "
+            f"reading ({STATED_READING}, corner origin, points without replacement): inside the protocol's "
+            f"central 95% range ({source})" + (f": {listing}." if len(inside) else ".")
+        )
+    return lines
+
+
 def _infeasible(limits: pd.DataFrame) -> list[str]:
-    impossible = limits[limits.probability_at_most < NOT_ATTAINABLE]
-    unlikely = limits[(limits.probability_at_most >= NOT_ATTAINABLE) & (limits.probability_at_most < UNLIKELY)]
+    impossible = limits[limits.probability_holm < NOT_ATTAINABLE]
+    unlikely = limits[(limits.probability_holm >= NOT_ATTAINABLE) & (limits.probability_holm < UNLIKELY)]
+    reading = (f"under the stated reading ({STATED_READING}), with the origin and the geometry free at the "
+               "limit")  # fmt: skip
 
     def listing(frame: pd.DataFrame) -> str:
         return "; ".join(
             f"{r.method} N = {r.n_points} {LABELS[r.parameter]} {number(r.published)} (limit {number(r.limit)}, "
-            f"P = {r.probability_at_most:.2g})"
+            f"P = {r.probability_at_most:.2g}, Holm {r.probability_holm:.2g})"
             for r in frame.itertuples()
         )
 
     if impossible.empty and unlikely.empty:
-        return ["- **Every published value is attainable** under the stated protocol by some geometry and origin."]
+        return [f"- **Every published value is attainable** {reading}: no Holm-adjusted P over the {len(limits)} "
+                f"distinct values is below {UNLIKELY:g}."]  # fmt: skip
     lines = []
     if len(impossible):
         lines.append(
-            f"- **{_count(len(impossible), 'published value')} no geometry or origin can produce** under the stated "
-            f"protocol (sigma 0.5 on every coordinate, points in the Feeder's box, the aggregation as stated): "
-            f"{listing(impossible)}. {'Each is' if len(impossible) > 1 else 'It is'} below the first-order limit "
+            f"- **{_count(len(impossible), 'published value')} no geometry or origin can produce** {reading} "
+            f"(sigma 0.5 on every coordinate, points in the Feeder's box): {listing(impossible)}. "
+            f"{'Each is' if len(impossible) > 1 else 'It is'} below the first-order limit "
             "(translation sigma / sqrt(N) at the best "
             "origin; theta at the largest inertia the box allows), and the stated aggregation reaches it with "
-            "that probability even with every point set at the limit. An unbiased estimator cannot beat the "
-            "limit; such a cell needs less noise, more draws or another aggregation (tested below)."
+            f"that probability even with every point set at the limit (Holm-adjusted over the {len(limits)} "
+            "distinct published values). An unbiased estimator cannot beat the limit; such a cell needs less "
+            "noise, more draws or another aggregation (tested below)."
         )
     if len(unlikely):
-        lines.append(f"- **Unlikely under the protocol** (P < {UNLIKELY:g} at the limit): {listing(unlikely)}.")
+        lines.append(f"- **Unlikely** {reading} (Holm-adjusted P < {UNLIKELY:g} at the limit): {listing(unlikely)}.")
     return lines
 
 
@@ -264,23 +403,23 @@ def _count(count: int, noun: str) -> str:
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
-def _rotation(sd: pd.DataFrame, shown: str, experiment: Experiment) -> list[str]:
+def _rotation(sd: pd.DataFrame, ranges: pd.DataFrame, shown: str, experiment: Experiment) -> list[str]:
     paper = published.table3()
     pub = paper[paper.method == "DQ"].set_index("n_points")
     rows = sd[sd.estimator == shown].set_index("n_points")
     sizes = [n for n in experiment.settings.sizes if n in pub.index]
-    low, high = rows.sd_theta_deg_low, rows.sd_theta_deg_high
-    inside = [n for n in sizes if low[n] <= pub.loc[n, "sd_theta_deg"] <= high[n]]
+    theta = ranges[(ranges.method == "DQ") & (ranges.parameter == "theta_deg")].set_index("n_points")
+    inside = [n for n in sizes if n in theta.index and theta.loc[n, "reproduced"]]
     verdict = (
-        "inside the regenerated 95% interval at every N"
+        "inside the protocol's 95% range at every N"
         if len(inside) == len(sizes)
-        else f"inside the regenerated 95% interval at N = {', '.join(map(str, inside))} only"
+        else f"inside the protocol's 95% range at N = {', '.join(map(str, inside))} only"
         if inside
-        else "outside the regenerated 95% interval at every N"
+        else "outside the protocol's 95% range at every N"
     )
     lines = [
-        f"- **Rotation:** the paper reports the same theta sd for both methods, as found here; the published "
-        f"value is {verdict}."
+        f"- **Rotation:** the paper reports the same theta sd for both methods, as found here; under the stated "
+        f"reading the published value is {verdict}."
     ]
     if {10, 30} <= set(sizes):
         published_ratio = pub.loc[10, "sd_theta_deg"] / pub.loc[30, "sd_theta_deg"]

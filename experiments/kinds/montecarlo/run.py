@@ -1,5 +1,6 @@
 """Running a monte-carlo experiment (the paper's Table 3): point sets x noise draws per size, every estimator,
-each aggregate with its bootstrap interval and first-order prediction, and the limits of the protocol."""
+each aggregate with its bootstrap interval and its first-order distribution given the drawn point sets, every
+cell's spread over independent replications of the protocol, and the limits of the protocol."""
 
 import numpy as np
 
@@ -11,27 +12,37 @@ from ...config import Experiment
 from . import PARAMETERS
 from .statistics import (
     AGGREGATIONS,
-    bootstrap_aggregates,
+    conditional_p_and_range,
     estimated_parameters,
     expected_mean_of_set_sd,
     expected_sample_sd,
-    percentile_interval,
+    holm,
+    mean_and_se,
     predicted_set_sd,
     probability_mean_sd_at_most,
+    resampled_sets,
     rotation_limit_deg,
+    set_sd,
+    studentized_interval,
     translation_limit,
 )
 
 AGREEMENT_REFERENCE = "arun-svd"
 BOOTSTRAP_STREAM = 1  # the bootstrap's generator: (seed, N, 1), apart from the draws' (seed, N)
+SEED_SPREAD_STREAM = 3  # replication r: (seed, N, 3, r), apart from the aggregation study's (seed, N, 2, r)
+SPREAD_CHUNK = 50  # replications estimated at once: at N = 30, 50 x 500 problems hold 18 MB of points
+LIMITS = ("limits",)
+"""The cell of the protocol's limits: every size at once, so their P values are adjusted as one family."""
+SHARED = "SVD and DQ"
+"""The method of a published value both columns give (the paper prints one theta for both)."""
 
 
-def protocol_draws(experiment: Experiment, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def protocol_draws(experiment: Experiment, n: int, *stream: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(model points (sets, n, 3), measured points (sets, draws, n, 3), true transform) of one size: the same
-    draws for every experiment that follows the protocol with this seed."""
+    draws for every experiment that follows the protocol with this seed (and stream)."""
     settings = experiment.settings
     T_true = scenes.true_motion(settings.motion)
-    rng = scenes.rng_for(experiment, n)
+    rng = scenes.rng_for(experiment, n, *stream)
     model_points = scenes.vertex_sets(rng, scenes.model_of(settings.scene), n, settings.trials.point_sets)
     measured = scenes.measure_points(rng, T_true, model_points, settings.noise.sigma, settings.trials.noise_draws)
     return model_points, measured, T_true
@@ -51,59 +62,113 @@ def aggregate(parameters: np.ndarray, ddof: int) -> dict[str, float]:
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
-    """One cell per number of points, with its own random stream."""
-    return [(n,) for n in experiment.settings.sizes]
+    """One cell per number of points, with its own random stream, and one of the limits of every size."""
+    return [(n,) for n in experiment.settings.sizes] + [LIMITS]
 
 
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
-    """The sd rows per estimator at one size with intervals and the prediction, each estimator's largest
-    difference from the reference, and the protocol's limits against the published values."""
+    """At one size: the sd rows per estimator with intervals, the prediction and where each aggregate falls in
+    its first-order distribution; each estimator's largest difference from the reference; every cell's spread
+    over replications of the protocol. The limits cell: the protocol's limits against the published values."""
+    if key == LIMITS:
+        return {"limits": limit_rows(experiment)}
     (n,) = key
     settings = experiment.settings
     ddof, draws = settings.aggregation.ddof, settings.trials.noise_draws
     model_points, measured, T_true = protocol_draws(experiment, n)
-    predicted = expected_mean_of_set_sd(predicted_set_sd(model_points, T_true, settings.noise.sigma), draws, ddof)
+    sigma_k = predicted_set_sd(model_points, T_true, settings.noise.sigma)
+    predicted = expected_mean_of_set_sd(sigma_k, draws, ddof)
     results = {name: estimators.get(name).estimate(model_points[:, None], measured) for name in names}
+    parameters = {name: estimated_parameters(T) for name, T in results.items()}
+    chosen = resampled_sets(len(model_points), bootstrap_rng(experiment, n))
+    rows = _sd_rows(n, parameters, sigma_k, predicted, (ddof, draws), chosen)
     reference_name = AGREEMENT_REFERENCE if AGREEMENT_REFERENCE in results else names[0]
     reference = results[reference_name]
-    rows, agreement = [], []
-    for name, T in results.items():
-        parameters = estimated_parameters(T)
-        # The same resamplings for every estimator: their intervals are paired, like their draws.
-        low, high = percentile_interval(bootstrap_aggregates(parameters, ddof, bootstrap_rng(experiment, n)))
-        row = {"estimator": name, "n_points": n} | aggregate(parameters, ddof)
-        for i, p in enumerate(PARAMETERS):
-            row |= {f"sd_{p}_low": float(low[i]), f"sd_{p}_high": float(high[i])}
-            row[f"predicted_sd_{p}"] = float(predicted[i])
+    agreement = [{
+        "estimator": name, "n_points": n, "reference": reference_name,
+        "max_translation_difference": float(np.abs(T[..., :3, 3] - reference[..., :3, 3]).max()),
+        "max_rotation_difference_deg": float(rotation_error_deg(T[..., :3, :3], reference[..., :3, :3]).max()),
+    } for name, T in results.items()]  # fmt: skip
+    spread_name = settings.seed_spread.estimator
+    stated = parameters.get(spread_name)
+    if stated is None:
+        stated = estimated_parameters(estimators.get(spread_name).estimate(model_points[:, None], measured))
+    return {"sd": rows, "agreement": agreement, "seeds": seed_spread_rows(experiment, n, stated)}
+
+
+def _sd_rows(n: int, parameters: dict, sigma_k, predicted, protocol: tuple[int, int], chosen) -> list[dict]:
+    """Per estimator: the aggregates, their 95% intervals over the point sets (the same resamplings for every
+    estimator, so paired like their draws), the prediction and each aggregate's conditional p and range."""
+    ddof, draws = protocol
+    values = {name: AGGREGATIONS["mean-of-set-sd"](p, ddof) for name, p in parameters.items()}
+    conditional = [conditional_p_and_range(np.array([v[i] for v in values.values()]), sigma_k[:, i], draws, ddof)
+                   for i in range(len(PARAMETERS))]  # fmt: skip
+    rows = []
+    for j, (name, p) in enumerate(parameters.items()):
+        low, high = studentized_interval(mean_and_se, (set_sd(p, ddof),), chosen)
+        row = {"estimator": name, "n_points": n} | aggregate(p, ddof)
+        for i, q in enumerate(PARAMETERS):
+            row |= {f"sd_{q}_low": float(low[i]), f"sd_{q}_high": float(high[i]),
+                    f"predicted_sd_{q}": float(predicted[i]), f"first_order_p_{q}": float(conditional[i][0][j]),
+                    f"first_order_low_{q}": conditional[i][1], f"first_order_high_{q}": conditional[i][2]}  # fmt: skip
         rows.append(row)
-        agreement.append({
-            "estimator": name, "n_points": n, "reference": reference_name,
-            "max_translation_difference": float(np.abs(T[..., :3, 3] - reference[..., :3, 3]).max()),
-            "max_rotation_difference_deg": float(rotation_error_deg(T[..., :3, :3], reference[..., :3, :3]).max()),
-        })  # fmt: skip
-    return {"sd": rows, "agreement": agreement, "limits": limit_rows(experiment, n)}
+    return rows
 
 
-def limit_rows(experiment: Experiment, n: int) -> list[dict]:
-    """Per published cell of this size: the lowest sd any geometry and origin allow under the protocol (first
-    order), and the probability that the stated aggregation falls as low as the published value even there."""
+def seed_spread(experiment: Experiment, n: int) -> np.ndarray:
+    """(seeds, 4): the stated aggregate of `seed_spread.estimator` over independent replications of the whole
+    protocol at N = n, each from its own stream (none shares the config seed's draws)."""
+    settings = experiment.settings
+    spread = settings.seed_spread
+    estimator = estimators.get(spread.estimator)
+    out = []
+    for start in range(0, spread.seeds, SPREAD_CHUNK):
+        draws = [protocol_draws(experiment, n, SEED_SPREAD_STREAM, r)
+                 for r in range(start, min(start + SPREAD_CHUNK, spread.seeds))]  # fmt: skip
+        model_points = np.stack([d[0] for d in draws])
+        measured = np.stack([d[1] for d in draws])
+        parameters = estimated_parameters(estimator.estimate(model_points[:, :, None], measured))
+        out.append(AGGREGATIONS["mean-of-set-sd"](parameters, settings.aggregation.ddof))
+    return np.concatenate(out)
+
+
+def seed_spread_rows(experiment: Experiment, n: int, stated: np.ndarray) -> list[dict]:
+    """Per parameter: the config seed's aggregate (`stated`, (sets, draws, 4)) beside its mean, sd and central
+    95% range over the replications."""
+    settings = experiment.settings
+    values = seed_spread(experiment, n)
+    value = AGGREGATIONS["mean-of-set-sd"](stated, settings.aggregation.ddof)
+    low, high = np.quantile(values, [0.025, 0.975], axis=0)
+    return [{
+        "n_points": n, "parameter": p, "estimator": settings.seed_spread.estimator, "seeds": len(values),
+        "value": float(value[i]), "mean": float(values[:, i].mean()), "sd": float(values[:, i].std(ddof=1)),
+        "low": float(low[i]), "high": float(high[i]),
+    } for i, p in enumerate(PARAMETERS)]  # fmt: skip
+
+
+def limit_rows(experiment: Experiment) -> list[dict]:
+    """Per distinct published value (one row for a value both methods give): the lowest sd any geometry and
+    origin allow under the protocol (first order), the probability that the stated aggregation falls as low as
+    the published value even there, and that probability Holm-adjusted over every row (every size at once)."""
     settings = experiment.settings
     sigma, sets, draws = settings.noise.sigma, settings.trials.point_sets, settings.trials.noise_draws
+    ddof = settings.aggregation.ddof
     extents = np.ptp(scenes.model_of(settings.scene).vertices, axis=0)
-    limits = {p: translation_limit(sigma, n) for p in "xyz"}
-    limits["theta_deg"] = rotation_limit_deg(sigma, n, extents, settings.motion.axis)
     table = published.table3()
     rows = []
-    for method in ("SVD", "DQ"):
-        cell = table[(table.method == method) & (table.n_points == n)]
-        if cell.empty:
-            continue  # a size the paper did not publish
+    for n in settings.sizes:
+        limits = {p: translation_limit(sigma, n) for p in "xyz"}
+        limits["theta_deg"] = rotation_limit_deg(sigma, n, extents, settings.motion.axis)
+        cells = table[table.n_points == n].set_index("method")
         for p in PARAMETERS:
-            value = float(cell[f"sd_{p}"].iloc[0])
-            rows.append({
-                "method": method, "n_points": n, "parameter": p, "published": value, "limit": limits[p],
-                "expected_at_limit": float(expected_sample_sd(limits[p], draws, settings.aggregation.ddof)),
-                "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws,
-                                                                   settings.aggregation.ddof),
-            })  # fmt: skip
+            values = {method: float(cells.loc[method, f"sd_{p}"]) for method in ("SVD", "DQ") if method in cells.index}
+            shared = len(values) == 2 and len(set(values.values())) == 1
+            for method, value in ({SHARED: values["DQ"]} if shared else values).items():
+                rows.append({
+                    "method": method, "n_points": n, "parameter": p, "published": value, "limit": limits[p],
+                    "expected_at_limit": float(expected_sample_sd(limits[p], draws, ddof)),
+                    "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws, ddof),
+                })  # fmt: skip
+    for row, adjusted in zip(rows, holm([r["probability_at_most"] for r in rows]), strict=True):
+        row["probability_holm"] = float(adjusted)
     return rows

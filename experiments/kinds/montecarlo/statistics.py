@@ -19,10 +19,11 @@ import estimators
 from estimators import dualquat
 
 RESAMPLES = 1000
-"""Bootstrap resamplings for the 95% intervals: the percentile interval's ends move by about 1% of its width."""
+"""Bootstrap resamplings for the 95% intervals: the interval's ends move by about 1% of its width."""
 CONFIDENCE = 0.95
-CHUNK_ELEMENTS = 4_000_000
-"""Resampled estimates held at once (32 MB): protocols of any number of point sets bootstrap in bounded memory."""
+INTERVAL_SETS = 10
+"""Fewer point sets give no interval (NaN): a resampling of a handful of sets, most of them repeats of one, has a
+standard error near zero, and the bootstrap-t's quantiles then run to infinity."""
 
 
 def estimated_parameters(T: np.ndarray) -> np.ndarray:
@@ -49,47 +50,68 @@ AGGREGATIONS: dict[str, Callable[[np.ndarray, int], np.ndarray]] = {
 standard deviations are computed from each set's draws, so each of these is a reading of it."""
 
 
-def mean_of_set_sd_of_valid(parameters: np.ndarray, ddof: int) -> np.ndarray:
-    """mean-of-set-sd over the finite estimates only (NaN marks a refused trial): each set's sd over its valid
-    draws (NaN below two), averaged over the sets that have one."""
+def set_sd(parameters: np.ndarray, ddof: int) -> np.ndarray:
+    """(..., sets, 4): each point set's sd over its finite draws (NaN marks a refused trial; a set with fewer than
+    two finite draws has none): the per-set values that mean-of-set-sd averages."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a set with fewer than two valid draws: its sd is NaN
-        return np.nanmean(np.nanstd(parameters, axis=-2, ddof=ddof), axis=-2)
+        sd = np.nanstd(parameters, axis=-2, ddof=ddof)
+    return np.where(np.isfinite(parameters).sum(axis=-2) >= 2, sd, np.nan)
 
 
-def bootstrap_aggregates(
-    parameters: np.ndarray,
-    ddof: int,
-    rng: np.random.Generator,
-    aggregate: Callable[[np.ndarray, int], np.ndarray] = AGGREGATIONS["mean-of-set-sd"],
-) -> np.ndarray:
-    """(RESAMPLES, 4): the aggregate of resamplings of the point sets and, within each, of the draws. A resampled
-    set repeats draws, which shrinks its variance by (draws - 1) / draws on average, so the resampled deviations
-    from each set's mean are scaled back by sqrt(draws / (draws - 1)). Generators seeded alike give the same
-    resamplings, so estimators on the same draws get paired aggregates."""
-    sets, draws = parameters.shape[:2]
-    chosen_sets = rng.integers(0, sets, (RESAMPLES, sets))
-    chunk = max(1, CHUNK_ELEMENTS // (sets * draws * parameters.shape[-1]))
-    # The draws' indices come in chunks of resamplings; the generator yields the same values as in one call.
-    return np.concatenate([
-        _resampled_aggregate(parameters, chosen_sets[start:start + chunk],
-                             rng.integers(0, draws, (len(chosen_sets[start:start + chunk]), sets, draws)), ddof,
-                             aggregate)
-        for start in range(0, RESAMPLES, chunk)
-    ])  # fmt: skip
-
-
-def _resampled_aggregate(parameters, chosen_sets, chosen_draws, ddof: int, aggregate) -> np.ndarray:
-    draws = parameters.shape[1]
-    resampled = parameters[chosen_sets[..., None], chosen_draws]  # (resamples, sets, draws, 4)
+def mean_of_set_sd_of_valid(parameters: np.ndarray, ddof: int) -> np.ndarray:
+    """mean-of-set-sd over the finite estimates only (NaN marks a refused trial): each set's sd over its valid
+    draws, averaged over the sets that have one."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # refused trials (NaN) reach only a NaN-aware aggregate
-        mean = (
-            np.nanmean(resampled, axis=-2, keepdims=True)
-            if np.isnan(resampled).any()
-            else resampled.mean(axis=-2, keepdims=True)
-        )
-    return aggregate(mean + (resampled - mean) * np.sqrt(draws / (draws - 1)), ddof)
+        warnings.simplefilter("ignore", RuntimeWarning)  # no set has two valid draws: NaN
+        return np.nanmean(set_sd(parameters, ddof), axis=-2)
+
+
+def resampled_sets(sets: int, rng: np.random.Generator) -> np.ndarray:
+    """(RESAMPLES, sets): resamplings of the point sets, the protocol's sampling unit (each set keeps its draws).
+    Estimators given the same resamplings get paired intervals, like their draws."""
+    return rng.integers(0, sets, (RESAMPLES, sets))
+
+
+def mean_and_se(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mean over the sets (axis -2) of per-set values, NaN sets left out, and its standard error."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a resampling without two distinct valid sets
+        count = np.isfinite(values).sum(axis=-2)
+        return np.nanmean(values, axis=-2), np.nanstd(values, axis=-2, ddof=1) / np.sqrt(count)
+
+
+def ratio_and_se(numerator: np.ndarray, denominator: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """mean(numerator) / mean(denominator) over paired sets, with its linearised standard error."""
+    ratio = np.nanmean(numerator, axis=-2) / np.nanmean(denominator, axis=-2)
+    residual = numerator - ratio[..., None, :] * denominator
+    return ratio, mean_and_se(residual)[1] / np.nanmean(denominator, axis=-2)
+
+
+def studentized_interval(
+    statistic: Callable[..., tuple[np.ndarray, np.ndarray]], samples: tuple[np.ndarray, ...], chosen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The CONFIDENCE bootstrap-t interval of a positive statistic(*samples) -> (value, standard error), each
+    sample (sets, 4) resampled by whole sets (`chosen`, from `resampled_sets`).
+
+    Percentile intervals over 25 sets cover too rarely (their spread is the ddof-0 one, and the aggregate is
+    skewed where a few sets are near-degenerate); studentizing each resampling by its own standard error
+    corrects both to second order (tests/test_table3_coverage.py measures the coverage). It works on the log of
+    the statistic (standard error se / value), so the interval of an sd or a ratio of sds stays positive."""
+    value, se = statistic(*samples)
+    if chosen.shape[1] < INTERVAL_SETS:
+        return np.full_like(value, np.nan), np.full_like(value, np.nan)
+    resampled, resampled_se = statistic(*(sample[chosen] for sample in samples))
+    deviation = np.log(resampled) - np.log(value)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # No deviation counts as none (a ratio of identical columns); a resampling of one repeated set has no
+        # standard error and says nothing.
+        t = np.where(deviation == 0, 0.0, deviation / (resampled_se / resampled))
+    t[~np.isfinite(t)] = np.nan
+    alpha = 1 - CONFIDENCE
+    log_se = se / value
+    return (value * np.exp(-np.nanquantile(t, 1 - alpha / 2, axis=0) * log_se),
+            value * np.exp(-np.nanquantile(t, alpha / 2, axis=0) * log_se))  # fmt: skip
 
 
 def percentile_interval(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -206,4 +228,51 @@ def _convolve(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover (
         weight = a[i]
         for j in range(len(b)):
             out[i + j] += weight * b[j]
+    return out
+
+
+CONDITIONAL_BINS = 200
+"""Grid cells per standard deviation of the conditional sum below: each set's term is placed at its cells'
+midpoints, so the sum's rounding has a standard deviation of sqrt(sets / 12) / 200, under 1% of its spread."""
+
+
+def conditional_mean_sd_distribution(set_sd: np.ndarray, draws: int, ddof: int) -> tuple[np.ndarray, np.ndarray]:
+    """(points, CDF at each) of the stated aggregate given the drawn point sets, to first order: mean_k sigma_k
+    s_k, with sigma_k (sets,) each set's predicted sd and s_k the sample sd (this ddof) of `draws` standard
+    normals, sqrt(chi2(draws - 1) / (draws - ddof)), independent over the sets. Each term is discretised on one
+    grid and the terms convolved; the points are the upper edges of the sum's grid cells, so the CDF read
+    between them by linear interpolation moves continuously with the value and the sigma_k."""
+    sets = len(set_sd)
+    unit_sd = np.sqrt((draws - 1) / (draws - ddof) - expected_sample_sd(1.0, draws, ddof) ** 2)
+    step = unit_sd * np.sqrt((set_sd**2).sum()) / CONDITIONAL_BINS
+    top = np.sqrt(stats.chi2.isf(1e-30, draws - 1) / (draws - ddof))  # P(s_k > top) = 1e-30
+    total = (0, np.array([1.0]))
+    for sigma in set_sd:
+        edges = np.arange(0.0, sigma * top + step, step)
+        term = _trimmed(0, np.diff(stats.chi2.cdf((draws - ddof) * (edges / sigma) ** 2, draws - 1)))
+        total = _trimmed(total[0] + term[0], _convolve(total[1], term[1]))
+    offset, mass = total
+    upper_edges = step * (offset + np.arange(len(mass)) + (sets + 1) / 2) / sets
+    return upper_edges, np.minimum(np.cumsum(mass), 1.0)
+
+
+def conditional_p_and_range(
+    values: np.ndarray, set_sd: np.ndarray, draws: int, ddof: int
+) -> tuple[np.ndarray, float, float]:
+    """(two-sided p of each stated aggregate in `values`, low, high): where each falls in the aggregate's
+    first-order distribution given the drawn point sets, and that distribution's central CONFIDENCE range."""
+    points, cumulative = conditional_mean_sd_distribution(np.asarray(set_sd, dtype=float), draws, ddof)
+    below = np.interp(values, points, cumulative, left=0.0, right=1.0)
+    alpha = 1 - CONFIDENCE
+    low, high = (float(np.interp(q, cumulative, points)) for q in (alpha / 2, 1 - alpha / 2))
+    return np.minimum(1.0, 2 * np.minimum(below, 1 - below)), low, high
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjustment of a family of p-values (valid under any dependence between them)."""
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p, kind="stable")
+    adjusted = np.maximum.accumulate(np.minimum(1.0, (len(p) - np.arange(len(p))) * p[order]))
+    out = np.empty_like(p)
+    out[order] = adjusted
     return out
