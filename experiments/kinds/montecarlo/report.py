@@ -11,9 +11,8 @@ from ...figures import plt
 from ...markdown import number
 from ...markdown import table as markdown_table
 from ...models import feeder
-from ...stats import SAME_TO_ROUNDING_DEG
+from ...stats import SAME_TO_ROUNDING_DEG, holm
 from . import PARAMETERS
-from ...stats import holm
 
 LABELS = {"x": "x", "y": "y", "z": "z", "theta_deg": "theta (deg)"}
 NOT_ATTAINABLE = 1e-3
