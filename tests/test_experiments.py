@@ -299,9 +299,12 @@ def test_provenance_records_config_code_and_machine(reproduced):
 
 def test_report_shows_published_and_regenerated_values(reproduced):
     report = (reproduced / "paper" / "report.md").read_text()
-    # N, parameter, regenerated (interval), first order (range), p, protocol range, limit, published DQ, ...
+    # N, parameter, regenerated, expected (interval), first order (range), p, protocol range, limit, published DQ
     interval = r"[0-9.]+ \([0-9.]+-[0-9.]+\)"
-    cells = rf"\| 5 \| x \| {interval} \| {interval}, p = [0-9.e-]+ \| [0-9.]+-[0-9.]+ \| 0\.224 \| 0\.461 \| "
+    cells = (
+        rf"\| 5 \| x \| [0-9.]+ \| {interval} \| {interval}, p = [0-9.e-]+ \| [0-9.]+-[0-9.]+ \| 0\.224 "
+        r"\| 0\.461 \| "
+    )  # regenerated, expected (95%), first order (95%), p, protocol range, limit, DQ
     assert re.search(cells, report)
     assert "| 1.434 |" in report and "| 3.013 |" in report
     assert "does not reproduce" in report and "reconstruction" in report

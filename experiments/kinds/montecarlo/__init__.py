@@ -77,6 +77,7 @@ KIND = Kind(
             "pooled_sd_y",
             "pooled_sd_z",
             "pooled_sd_theta_deg",
+            *(f"expected_sd_{p}" for p in PARAMETERS),
             *(f"sd_{p}_{end}" for p in PARAMETERS for end in ("low", "high")),
             *(f"predicted_sd_{p}" for p in PARAMETERS),
             *(f"first_order_{what}_{p}" for p in PARAMETERS for what in ("p", "low", "high")),

@@ -61,9 +61,11 @@ def section(ctx, experiment: Experiment) -> str:
         "",
         markdown_table(_paper_layout(sd, settings.sizes)),
         "",
-        f"Per cell: the regenerated value with its 95% interval for the protocol's expected value (bootstrap-t "
-        f"over the point sets, each resampled with its draws; tests/test_table3_coverage.py measures its "
-        f"coverage, which falls short of 95% at N = 5); the first-order prediction, the expected value of the "
+        f"Per cell: the regenerated value; the protocol's expected value (over replications of the whole "
+        f"protocol) with its 95% interval, a ratio estimate: the regenerated sets' mean sd over their mean "
+        f"first-order sd, times the mean first-order sd of all the sets the protocol can draw, bootstrap-t over "
+        f"the point sets, each resampled with its draws (tests/test_table3_coverage.py measures its coverage at "
+        f"every N); the first-order prediction, the expected value of the "
         f"same aggregate for the same point sets from `estimators.covariance` (the Cramer-Rao bound, Sec. 15 of "
         f"the design notes), with the central 95% range of the aggregate given those sets and the two-sided p of "
         f"the regenerated value in it; the protocol's range, where 95% of replications of the whole protocol "
@@ -109,9 +111,10 @@ def section(ctx, experiment: Experiment) -> str:
 def protocol_ranges(seeds: pd.DataFrame, readings: pd.DataFrame | None) -> tuple[pd.DataFrame, str]:
     """(n_points, parameter, method, low, high, reproduced per published cell; where the ranges come from): the
     readings study's stated-reading rows when it ran, else the seed spread, whose replications are exactly
-    replications of the stated protocol (a coarser but exact range)."""
+    replications of the stated protocol (a coarser but exact range). The readings study counts only when it
+    covers every size of this experiment."""
     paper = published.table3()
-    if readings is not None:
+    if readings is not None and set(seeds.n_points) <= set(readings["N"]):
         stated = readings[(readings[list(STATED)] == pd.Series(STATED)).all(axis=1)]
         frame = stated.rename(columns={"N": "n_points"})[["n_points", "parameter", "method", "published", "low",
                                                            "high", "reproduced"]].copy()  # fmt: skip
@@ -171,7 +174,8 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, s
             dq_limit = _limit_of(limits, "DQ", n, p)
             first_order = _interval(ours[f"predicted_sd_{p}"], ours[f"first_order_low_{p}"],
                                     ours[f"first_order_high_{p}"])  # fmt: skip
-            row = [n, LABELS[p], _interval(ours[f"sd_{p}"], ours[f"sd_{p}_low"], ours[f"sd_{p}_high"]),
+            row = [n, LABELS[p], number(ours[f"sd_{p}"]),
+                   _interval(ours[f"expected_sd_{p}"], ours[f"sd_{p}_low"], ours[f"sd_{p}_high"]),
                    f"{first_order}, p = {ours[f'first_order_p_{p}']:.2g}",
                    "-" if stated is None else f"{number(stated.low)}-{number(stated.high)}",
                    "-" if dq_limit is None else number(dq_limit.limit)]  # fmt: skip
@@ -190,7 +194,8 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, s
                 ratio = svd.iloc[0][f"sd_{p}"] / svd_range.published
                 row += [number(svd_range.published), f"{ratio:.2f}", _reproduces(svd_range)]
             rows.append(row)
-    columns = ["N", "parameter", f"`{shown}` (95%)", "first order (95% given the sets), p", "protocol range",
+    columns = ["N", "parameter", f"`{shown}`", "expected (95%)", "first order (95% given the sets), p",
+               "protocol range",
                "limit", "published DQ", "DQ reproduces?", "DQ attainable?", "published SVD",
                "`arun-svd` / published", "SVD reproduces?"]  # fmt: skip
     return pd.DataFrame(rows, columns=columns)
@@ -451,9 +456,10 @@ def figure(ctx, experiment: Experiment) -> plt.Figure:
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.6))
     for ax, p in zip(axes, PARAMETERS, strict=True):
         n = rows.n_points.values
-        value = rows[f"sd_{p}"].values
-        error = [value - rows[f"sd_{p}_low"].values, rows[f"sd_{p}_high"].values - value]
-        ax.errorbar(n, value, yerr=error, fmt="o", color="C0", capsize=3, label=f"{shown} (95% interval)")
+        expected = rows[f"expected_sd_{p}"].values
+        error = [expected - rows[f"sd_{p}_low"].values, rows[f"sd_{p}_high"].values - expected]
+        ax.errorbar(n, expected, yerr=error, fmt="none", color="C0", capsize=3, label="expected (95% interval)")
+        ax.plot(n, rows[f"sd_{p}"].values, "o", color="C0", label=shown)
         ax.plot(n, rows[f"predicted_sd_{p}"], color="C0", lw=1, label="first order, same point sets")
         limit = limits[(limits.parameter == p) & (limits.method == "DQ")].sort_values("n_points")
         ax.plot(limit.n_points, limit.limit, color="k", ls="--", lw=1, label="limit: any geometry, origin")

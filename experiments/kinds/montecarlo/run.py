@@ -15,20 +15,21 @@ from .statistics import (
     AGGREGATIONS,
     conditional_p_and_range,
     estimated_parameters,
+    expected_aggregate_interval,
     expected_mean_of_set_sd,
     expected_sample_sd,
-    mean_and_se,
+    population_set_sd,
     predicted_set_sd,
     probability_mean_sd_at_most,
     resampled_sets,
     rotation_limit_deg,
     set_sd,
-    studentized_interval,
     translation_limit,
 )
 
 AGREEMENT_REFERENCE = "arun-svd"
 BOOTSTRAP_STREAM = 1  # the bootstrap's generator: (seed, N, 1), apart from the draws' (seed, N)
+POPULATION_STREAM = 4  # the sets whose first-order sds stand for all possible sets: (seed, N, 4)
 SEED_SPREAD_STREAM = 3  # replication r: (seed, N, 3, r), apart from the aggregation study's (seed, N, 2, r)
 SPREAD_CHUNK = 50  # replications estimated at once: at N = 30, 50 x 500 problems hold 18 MB of points
 LIMITS = ("limits",)
@@ -81,7 +82,14 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     results = {name: estimators.get(name).estimate(model_points[:, None], measured) for name in names}
     parameters = {name: estimated_parameters(T) for name, T in results.items()}
     chosen = resampled_sets(len(model_points), bootstrap_rng(experiment, n))
-    rows = _sd_rows(n, parameters, sigma_k, predicted, (ddof, draws), chosen)
+    population = population_set_sd(
+        scenes.rng_for(experiment, n, POPULATION_STREAM),
+        scenes.model_of(settings.scene).vertices,
+        n,
+        T_true,
+        settings.noise.sigma,
+    )
+    rows = _sd_rows(n, parameters, (sigma_k, population), predicted, (ddof, draws), chosen)
     reference_name = AGREEMENT_REFERENCE if AGREEMENT_REFERENCE in results else names[0]
     reference = results[reference_name]
     agreement = [{
@@ -96,19 +104,22 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     return {"sd": rows, "agreement": agreement, "seeds": seed_spread_rows(experiment, n, stated)}
 
 
-def _sd_rows(n: int, parameters: dict, sigma_k, predicted, protocol: tuple[int, int], chosen) -> list[dict]:
-    """Per estimator: the aggregates, their 95% intervals over the point sets (the same resamplings for every
-    estimator, so paired like their draws), the prediction and each aggregate's conditional p and range."""
+def _sd_rows(n: int, parameters: dict, first_order, predicted, protocol: tuple[int, int], chosen) -> list[dict]:
+    """Per estimator: the aggregates, the expected aggregate with its 95% interval over the point sets (the same
+    resamplings for every estimator, so paired like their draws), the prediction and each aggregate's conditional
+    p and range."""
     ddof, draws = protocol
+    sigma_k, population = first_order
     values = {name: AGGREGATIONS["mean-of-set-sd"](p, ddof) for name, p in parameters.items()}
     conditional = [conditional_p_and_range(np.array([v[i] for v in values.values()]), sigma_k[:, i], draws, ddof)
                    for i in range(len(PARAMETERS))]  # fmt: skip
     rows = []
     for j, (name, p) in enumerate(parameters.items()):
-        low, high = studentized_interval(mean_and_se, (set_sd(p, ddof),), chosen)
+        expected, low, high = expected_aggregate_interval(set_sd(p, ddof), sigma_k, population, chosen)
         row = {"estimator": name, "n_points": n} | aggregate(p, ddof)
         for i, q in enumerate(PARAMETERS):
-            row |= {f"sd_{q}_low": float(low[i]), f"sd_{q}_high": float(high[i]),
+            row |= {f"expected_sd_{q}": float(expected[i]), f"sd_{q}_low": float(low[i]),
+                    f"sd_{q}_high": float(high[i]),
                     f"predicted_sd_{q}": float(predicted[i]), f"first_order_p_{q}": float(conditional[i][0][j]),
                     f"first_order_low_{q}": conditional[i][1], f"first_order_high_{q}": conditional[i][2]}  # fmt: skip
         rows.append(row)

@@ -114,10 +114,32 @@ def studentized_interval(
             value * np.exp(-np.nanquantile(t, alpha / 2, axis=0) * log_se))  # fmt: skip
 
 
-def percentile_interval(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) over the first axis: the central CONFIDENCE interval of resampled values."""
-    alpha = 1 - CONFIDENCE
-    return np.quantile(values, alpha / 2, axis=0), np.quantile(values, 1 - alpha / 2, axis=0)
+POPULATION_SETS = 100_000
+"""Random point sets whose mean first-order sd stands for all the sets the protocol can draw: its relative standard
+error is the sets' coefficient of variation (at most 0.55, at N = 5) / sqrt(100,000) < 0.2%."""
+
+
+def population_set_sd(rng: np.random.Generator, vertices: np.ndarray, n: int, T_true: np.ndarray,
+                      sigma: float) -> np.ndarray:  # fmt: skip
+    """(4,): the mean first-order sd of a set of n distinct vertices over the sets the protocol draws from."""
+    chosen = np.argsort(rng.random((POPULATION_SETS, len(vertices))), axis=1)[:, :n]
+    return predicted_set_sd(vertices[chosen], T_true, sigma).mean(axis=0)
+
+
+def expected_aggregate_interval(
+    set_sds: np.ndarray, set_first_order: np.ndarray, population_first_order: np.ndarray, chosen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(expected, low, high), (4,) each: the mean-of-set-sd aggregate's expectation over replications of the
+    protocol, with its CONFIDENCE interval, from one run's per-set sds (sets, 4) and first-order sds (sets, 4).
+
+    The ratio estimator of survey sampling: mean(s_k) / mean(sigma_k) over the drawn sets, times the mean sigma_k
+    of every set the protocol can draw (`population_set_sd`). The first-order sd is known for every possible set,
+    so the variation between sets it explains (most of it: at N = 5 the set sds' skewness over the possible sets is
+    6-8, from a few nearly collinear sets that 25 draws rarely hold) leaves the interval; only the ratio's spread
+    remains, bootstrapped over whole sets (bootstrap-t). tests/test_table3_coverage.py measures the coverage."""
+    low, high = studentized_interval(ratio_and_se, (set_sds, set_first_order), chosen)
+    ratio = np.nanmean(set_sds, axis=-2) / np.nanmean(set_first_order, axis=-2)
+    return ratio * population_first_order, low * population_first_order, high * population_first_order
 
 
 def predicted_set_sd(model_points: np.ndarray, T_true: np.ndarray, sigma: float) -> np.ndarray:
