@@ -197,7 +197,8 @@ def verdicts(cells: pd.DataFrame, columns: pd.DataFrame, limits: pd.DataFrame, f
             f"(whole-column p {_p(best.column_p, floor)}, "
             f"{best.reproduced_cells} of {best.cells} cells in range); under the stated reading p is "
             f"{_p(stated.column_p, floor)} ({stated.reproduced_cells} of {stated.cells} in range). "
-            + (f"{len(plausible)} of {len(columns[columns.method == method])} readings give p >= {ALPHA:g}."
+            + (f"{len(plausible)} of {len(columns[columns.method == method])} readings "
+               f"{'gives' if len(plausible) == 1 else 'give'} p >= {ALPHA:g}."
                if len(plausible) else f"No reading gives p >= {ALPHA:g}: the column as a whole fits none of them.")
         )  # fmt: skip
         lines.append(
