@@ -93,7 +93,8 @@ def test_provenance_records_the_paths_and_the_code_of_every_estimator(two_sets):
     paths = record["code_paths"]
     assert set(paths) == set(experiment.estimators)
     draws = 2 * 3
-    assert paths["dq"] == {"problems": {"compiled": draws}, "code_sha256": agreement.fingerprint("dq")}
+    seeds = experiment.settings.seed_spread.seeds  # the seed spread's replications are `dq` problems too
+    assert paths["dq"] == {"problems": {"compiled": draws * (1 + seeds)}, "code_sha256": agreement.fingerprint("dq")}
     assert paths["open3d-umeyama"]["problems"] == {"own": draws}
     assert isinstance(record["git_dirty_read"], list)
 

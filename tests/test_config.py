@@ -49,6 +49,9 @@ identifiers = ["estimator"]
 [outputs.limits]
 file = "c.csv"
 identifiers = ["method"]
+[outputs.seeds]
+file = "d.csv"
+identifiers = ["n_points"]
 """
     experiment = load(_write(tmp_path, minimal))
     settings = experiment.settings

@@ -32,7 +32,7 @@ BIN = Path(sys.executable).parent
 RIGIDBENCH, DASK = BIN / "rigidbench", BIN / "dask"
 TIMEOUT = 120.0  # generous: the machine is shared, and a slow poll costs nothing when it succeeds early
 TABLE3 = CONFIG_DIR / "table3.toml"
-TABLE3_CELLS = 4  # one per size
+TABLE3_CELLS = 5  # one per size, and the limits of every size together
 # icp_synthetic shrunk through the loader (the full config takes ~25 s in-process): every front-end, fewer points,
 # and without kiss-icp's own registration, whose answer (kiss-icp 1.3) differs in the last bits from one call to
 # the next in one process, so no executor can reproduce it bit for bit (the config's tolerance covers it).

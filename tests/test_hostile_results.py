@@ -335,14 +335,18 @@ def test_a_stored_cell_that_does_not_belong_to_the_run_is_recomputed(damage, fre
     path = _tiny_config(tmp_path / "configs")
     experiment, out = config.load(path), tmp_path / "out"
     store = CellStore(out, experiment, NAMES)
-    runner.tables(experiment, NAMES, store=store)  # both cells stored, nothing published: an interrupted run
+    runner.tables(experiment, NAMES, store=store)  # every cell stored, nothing published: an interrupted run
     damaging, message = DAMAGE[damage]
     damaging(store._path((5,)), store, tmp_path)
     assert main(["run", str(path), "--out", str(out), "--resume"]) == 0
     captured = capsys.readouterr()
-    assert "cells: 1 computed, 1 resumed" in captured.out
+    assert f"cells: 1 computed, {_cell_count(experiment) - 1} resumed" in captured.out
     assert f"table3: stored cell (5,) ({store._path((5,))}) is recomputed: {message}" in captured.err
     assert {name: (out / name).read_bytes() for name in fresh} == fresh
+
+
+def _cell_count(experiment) -> int:
+    return len(experiment.kind_spec.run_module().cells(experiment, NAMES))
 
 
 def _another_dq_version(monkeypatch) -> None:
@@ -357,7 +361,7 @@ def test_cells_of_another_estimator_version_are_recomputed(fresh, tmp_path, caps
     runner.tables(experiment, NAMES, store=CellStore(out, experiment, NAMES))
     _another_dq_version(monkeypatch)
     assert main(["run", str(path), "--out", str(out), "--resume"]) == 0
-    assert "cells: 2 computed, 0 resumed" in capsys.readouterr().out
+    assert f"cells: {_cell_count(experiment)} computed, 0 resumed" in capsys.readouterr().out
     assert {name: (out / name).read_bytes() for name in fresh} == fresh
 
 
@@ -369,7 +373,7 @@ def test_a_published_set_of_another_estimator_version_is_not_skipped(tmp_path, c
     _another_dq_version(monkeypatch)
     assert not published_by_this_code(out, experiment)
     assert main(["run", str(path), "--out", str(out), "--resume"]) == 0
-    assert "cells: 2 computed, 0 resumed" in capsys.readouterr().out
+    assert f"cells: {_cell_count(experiment)} computed, 0 resumed" in capsys.readouterr().out
 
 
 CODE_HASH = "from experiments.cellstore import code_sha256; print(code_sha256())"
