@@ -2,6 +2,7 @@
 suite's own experiments and tests do not change with them installed."""
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -207,7 +208,9 @@ def test_evaluate_writes_a_report_card_with_the_plugins_package(tmp_path):
     card = (out / "paper" / "report.md").read_text()
     assert "# Report card: `kabsch-example`" in card and "Package: rigidbench-example-plugin 0.1.0" in card
     assert "| `table3` | the same draws: every row reproduces |" in card
-    assert "| 5 | `kabsch-example` |" in card and "| 5 | `dq` |" in card  # the plugin beside the built-ins
+    # The plugin beside the built-ins: its largest difference from dq, and the rows of the paper's layout.
+    assert re.search(r"within a relative .*\(`kabsch-example`\).* of `dq`'s in every cell", card)
+    assert "| 5 | 1.434 / " in card
     record = json.loads((out / "table3.provenance.json").read_text())
     assert record["estimators"]["kabsch-example"]["package"] == "rigidbench-example-plugin"
     assert record["estimators"]["kabsch-example"]["version"] == "0.1.0"

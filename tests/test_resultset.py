@@ -33,7 +33,13 @@ def _assert_whole(folder: Path) -> None:
     """Only the set's files, each matching the hashes its provenance records (beside them, at most the stored
     cells of a run killed before it could remove them: whole cells, which `--resume` reuses)."""
     names = sorted(p.name for p in folder.iterdir() if p.name != cellstore.STORE)
-    assert names == ["table3.csv", "table3.provenance.json", "table3_agreement.csv", "table3_limits.csv"], names
+    assert names == [
+        "table3.csv",
+        "table3.provenance.json",
+        "table3_agreement.csv",
+        "table3_limits.csv",
+        "table3_seeds.csv",
+    ], names
     check_provenance(folder, _tiny_table3())
 
 

@@ -243,17 +243,20 @@ def _seeds_table(seeds: pd.DataFrame, seed: int) -> pd.DataFrame:
 
 
 def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
+    """Each other estimator's largest relative difference from `shown` over every cell, and whether all of them
+    are the same to rounding."""
     columns = [f"sd_{p}" for p in PARAMETERS]
     reference = sd[sd.estimator == shown].set_index("n_points")[columns]
     others = [name for name in sorted(set(sd.estimator)) if name != shown]
     if not others:
         return ""
-    spread = max(float((sd[sd.estimator == o].set_index("n_points")[columns] / reference - 1).abs().max().max())
-                 for o in others)  # fmt: skip
-    same = spread < 1e-6
+    spread = {o: float((sd[sd.estimator == o].set_index("n_points")[columns] / reference - 1).abs().max().max())
+              for o in others}  # fmt: skip
+    same = max(spread.values()) < 1e-6
     return (
-        f"The other estimators ({', '.join(f'`{o}`' for o in others)}) give standard deviations within a relative "
-        f"{spread:.1g} of `{shown}`'s: {'the same to rounding' if same else 'they differ beyond rounding'}."
+        f"The other estimators give standard deviations within a relative "
+        f"{', '.join(f'{v:.1g} (`{o}`)' for o, v in spread.items())} of `{shown}`'s in every cell: "
+        f"{'the same to rounding' if same else 'they differ beyond rounding'}."
     )
 
 
