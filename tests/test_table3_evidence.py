@@ -232,15 +232,19 @@ def test_the_reproduce_verdicts_follow_the_ranges(table3_tables):
 
 def test_the_readings_study_replaces_the_seed_spread_when_present(table3_tables):
     _, tables = table3_tables
+    sizes = sorted(set(tables["seeds"].n_points))
     readings = pd.DataFrame([
-        {"aggregation": aggregation, "origin": "corner", "sampling": "without", "N": 10, "parameter": "x",
+        {"aggregation": aggregation, "origin": "corner", "sampling": "without", "N": n, "parameter": "x",
          "method": "DQ", "published": 0.133, "median": 0.25, "low": low, "high": 0.3, "p_value": 0.5,
          "reproduced": reproduced}
-        for aggregation, low, reproduced in (("mean_sd_ddof1", 0.1, True), ("median_sd", 0.2, False))
+        for n in sizes for aggregation, low, reproduced in (("mean_sd_ddof1", 0.1, True), ("median_sd", 0.2, False))
     ])  # fmt: skip
     ranges, source = table3_report.protocol_ranges(tables["seeds"], readings)
     assert "table3_readings.csv" in source
-    assert len(ranges) == 1 and ranges.iloc[0].low == 0.1 and bool(ranges.iloc[0].reproduced)
+    assert len(ranges) == len(sizes) and (ranges.low == 0.1).all() and ranges.reproduced.all()
+    # A readings study that misses one of this experiment's sizes does not stand in for it: the seed spread does.
+    _, source = table3_report.protocol_ranges(tables["seeds"], readings[readings["N"] != sizes[0]])
+    assert "seed spread" in source
 
 
 def test_the_seed_spread_is_apart_from_the_config_seed(table3_tables):
