@@ -79,6 +79,8 @@ class Tolerance:
     def accepts(self, expected: float, actual: float) -> bool:
         if math.isnan(expected) or math.isnan(actual):
             return math.isnan(expected) and math.isnan(actual)
+        if math.isinf(expected) or math.isinf(actual):
+            return expected == actual  # an infinity matches only itself (inf - inf is NaN, never within a bound)
         if self.at_most is not None:
             return expected <= self.at_most and actual <= self.at_most
         if abs(actual - expected) <= self.absolute + self.relative * abs(expected):

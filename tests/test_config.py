@@ -1,11 +1,12 @@
 """Config validation: every rejection names the file, the key and what was expected."""
 
+import math
 import re
 from pathlib import Path
 
 import pytest
 
-from experiments.config import CONFIG_DIR, ConfigError, all_configs, load
+from experiments.config import CONFIG_DIR, ConfigError, Tolerance, all_configs, load
 
 TABLE3 = (CONFIG_DIR / "table3.toml").read_text()
 
@@ -221,3 +222,22 @@ def test_a_missing_or_empty_config_folder_is_an_error(tmp_path):
         all_configs(tmp_path / "typo")
     with pytest.raises(ConfigError, match="a folder holding experiment configs"):
         all_configs(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("expected", "actual", "accepted"),
+    [
+        (math.inf, math.inf, True),
+        (-math.inf, -math.inf, True),
+        (math.inf, -math.inf, False),
+        (math.inf, 1e308, False),
+        (1.0, math.inf, False),
+        (math.nan, math.nan, True),
+        (math.nan, math.inf, False),
+        (1.0, 1.0 + 1e-13, True),
+    ],
+)
+def test_a_tolerance_matches_an_infinity_only_with_itself(expected, actual, accepted):
+    tolerance = Tolerance(absolute=1e-12, relative=1e-9)
+    assert tolerance.accepts(expected, actual) is accepted
+    assert Tolerance(relative=1.0, loose=True).accepts(expected, actual) is accepted
