@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 
 # The compiled kernels are built once per machine and version (about a minute) and cached; later runs load them.
 setup: $(STAMP)
-	$(BIN)/python -m estimators.compiled
+	$(BIN)/python -m rigidbench.estimators.compiled
 
 # Every dependency comes from requirements.lock at its exact version and hash (the environment the committed
 # results were made in); the project itself is installed on top, without resolving anything again.
@@ -38,7 +38,7 @@ check: setup
 # with (estimators/compiled/agreement.json); until then that method runs on its numpy path (docs/design.md, Sec. 13).
 certify: setup
 	$(BIN)/python -m pytest tests/test_compiled.py -q
-	$(BIN)/python -c "from estimators import agreement; print('recorded', agreement.record())"
+	$(BIN)/python -c "from rigidbench.estimators import agreement; print('recorded', agreement.record())"
 
 reproduce: setup
 	$(BIN)/rigidbench reproduce --out results --paper paper

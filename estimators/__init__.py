@@ -1,6 +1,6 @@
 """rigidbench estimators: a registry of closed-form 3-D rigid transform estimators.
 
-    import estimators
+    from rigidbench import estimators
     estimators.names()                       # ['arun-svd', 'dq', ...]
     T = estimators.get("dq").estimate(model_points, measured_points)
 

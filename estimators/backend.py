@@ -1,6 +1,6 @@
 """Which implementation the built-in estimators run: the compiled kernels (numba) or the numpy reference.
 
-    from estimators import backend
+    from rigidbench.estimators import backend
     backend.current()                 # 'compiled' (the default) or 'numpy'
     with backend.use("numpy"):        # the reference path, e.g. to debug or to compare
         T = estimators.get("dq").estimate(model_points, measured_points)
@@ -10,8 +10,8 @@ errors (tests/test_compiled.py); the compiled path hands every problem it does n
 (docs/design.md, Sec. 13), and a method's kernel runs only while the sources it was checked against are unchanged
 (`estimators.agreement`), else that method runs on the numpy path with a warning. `counting()` tells which path
 answered how many problems, per estimator. Plugins are unaffected: they run their own code. numba is imported on
-first use, so `import estimators` stays light; where numba is missing the default falls back to numpy with a
-warning, and an explicit request for the compiled backend is an error.
+first use, so `from rigidbench import estimators` stays light; where numba is missing the default falls back to numpy
+with a warning, and an explicit request for the compiled backend is an error.
 """
 
 import contextlib

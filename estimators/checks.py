@@ -6,7 +6,7 @@ invariant fails. Checks that depend on a declared capability run only on estimat
 suite, `parametrize_with_checks` makes one test per (estimator, check), so `pytest -k check_name` selects one
 invariant everywhere:
 
-    from estimators.checks import parametrize_with_checks
+    from rigidbench.estimators.checks import parametrize_with_checks
 
     @parametrize_with_checks(["dq", MyEstimator()])
     def test_conformance(estimator, check):

@@ -381,8 +381,8 @@ def register(name: str, **metadata_overrides: Any) -> Callable[[Any], Any]:
 
     def decorator(target: Any) -> Any:
         origin = f"{target.__module__}.{getattr(target, '__qualname__', name)}"
-        package = target.__module__.split(".")[0]
-        package, version = ("rigidbench", _own_version()) if package == BUILT_IN_PACKAGE else (package, "")
+        built_in = target.__module__.startswith(f"{BUILT_IN_PACKAGE}.")
+        package, version = ("rigidbench", _own_version()) if built_in else (target.__module__.split(".")[0], "")
         REGISTRY.add(as_estimator(target, name, origin=origin, package=package, version=version, **metadata_overrides))
         return target
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from estimators.registry import builtin_names
+from rigidbench.estimators.registry import builtin_names
 
 from .markdown import table as markdown_table
 
@@ -197,12 +197,12 @@ def cold_start(frame: pd.DataFrame) -> list[str]:
             "`make bench RIGIDBENCH_COMPILE_BASELINE=<commit>`)."
         ]
     return [
-        f"- Compiling every kernel into an empty cache (`python -m estimators.compiled`, which `make setup` runs): "
-        f"{row.median_s:.0f} s, once per machine and version of the kernels.",
+        "- Compiling every kernel into an empty cache (`python -m rigidbench.estimators.compiled`, which `make setup` "
+        f"runs): {row.median_s:.0f} s, once per machine and version of the kernels.",
         *compared,
-        f"- A fresh process after that: `import estimators` {row.import_s:.2f} s, then its first estimate "
-        f"{row.first_call_s:.2f} s (importing numba and loading the cached kernels; target: at most 1 s), median of "
-        "5 processes.",
+        f"- A fresh process after that: `from rigidbench import estimators` {row.import_s:.2f} s, then its first "
+        f"estimate {row.first_call_s:.2f} s (importing numba and loading the cached kernels; target: at most 1 s), "
+        "median of 5 processes.",
     ]
 
 

@@ -67,7 +67,7 @@ def code_sha256() -> str:
 
 def estimator_sources(names: list[str]) -> dict[str, dict[str, str]]:
     """Where each named estimator comes from: its package, version and registration."""
-    import estimators
+    from rigidbench import estimators
 
     found = {}
     for name in names:

@@ -9,9 +9,9 @@ import traceback
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-import estimators
-from estimators.checks import run_checks
-from estimators.registry import historical_names
+from rigidbench import estimators
+from rigidbench.estimators.checks import run_checks
+from rigidbench.estimators.registry import historical_names
 
 
 def _list(args: argparse.Namespace) -> int:

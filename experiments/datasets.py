@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from estimators.geometry import homogeneous, nearest_rigid
+from rigidbench.estimators.geometry import homogeneous, nearest_rigid
 
 from .scans import read_scan
 

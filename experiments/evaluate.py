@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
-import estimators
-from estimators.checks import CheckResult, run_checks
+from rigidbench import estimators
+from rigidbench.estimators.checks import CheckResult, run_checks
 
 from .config import Experiment, load
 from .datasets import MissingDataError

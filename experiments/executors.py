@@ -44,7 +44,7 @@ class Outcome:
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> tuple[dict, Usage]:
     """One cell's tables and which path answered its estimates, as any executor runs it (a plain top-level
     function, so that Dask can send it to a worker)."""
-    from estimators import backend
+    from rigidbench.estimators import backend
 
     with backend.counting() as usage:
         tables = experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)

@@ -237,8 +237,8 @@ def provenance(
 
 def _estimator_sources(experiment: Experiment) -> dict[str, dict[str, str]]:
     """Where each estimator of the experiment comes from: its package and version, and its registration."""
-    import estimators
-    from estimators.registry import historical_names
+    from rigidbench import estimators
+    from rigidbench.estimators.registry import historical_names
 
     names = estimators.names() if experiment.estimators == "all" else experiment.estimators
     known = set(estimators.names()) | set(historical_names())
@@ -247,7 +247,7 @@ def _estimator_sources(experiment: Experiment) -> dict[str, dict[str, str]]:
 
 def _backend() -> str:
     """The path the built-in estimators ran on (after any fallback to numpy where numba is missing)."""
-    from estimators import backend
+    from rigidbench.estimators import backend
 
     backend.kernels()
     return backend.current()
@@ -267,8 +267,8 @@ def estimator_code_sha256(name: str) -> str:
     (`estimators.agreement.fingerprint`); any other estimator: the hash of the file its solver is defined in."""
     import inspect
 
-    import estimators
-    from estimators import agreement
+    from rigidbench import estimators
+    from rigidbench.estimators import agreement
 
     if name in agreement.METHOD_SOURCES:
         return agreement.fingerprint(name)

@@ -8,8 +8,8 @@ from pathlib import Path
 import pandas as pd
 from tqdm import tqdm
 
-import estimators
-from estimators.registry import historical_names
+from rigidbench import estimators
+from rigidbench.estimators.registry import historical_names
 
 from .cellstore import CellStore, Usage, column_problem, round_trip
 from .config import ConfigError, Experiment, all_configs
@@ -153,7 +153,7 @@ def run(
 def _say_which_kernels_are_unchecked(names: list[str]) -> None:
     """Warn here, in the process the user watches, for each built-in whose kernel is not checked against today's
     sources (the cells may run elsewhere, or silence warnings): it runs on its numpy path (`estimators.agreement`)."""
-    from estimators import backend
+    from rigidbench.estimators import backend
 
     for name in names:
         if name in backend.COMPILED_METHODS:

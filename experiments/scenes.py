@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from estimators.geometry import apply, homogeneous, rotation_about
+from rigidbench.estimators.geometry import apply, homogeneous, rotation_about
 
 from .config import Experiment
 from .models import Polyhedron, feeder
@@ -44,7 +44,7 @@ def measure_directions(rng: np.random.Generator, T: np.ndarray, model_directions
 
 def random_motions(rng: np.random.Generator, trials: int, size: float) -> np.ndarray:
     """Uniformly random rotations and translations of up to the object's size: shape (trials, 4, 4)."""
-    from estimators.geometry import random_rotations
+    from rigidbench.estimators.geometry import random_rotations
 
     return homogeneous(random_rotations(rng, (trials,)), rng.uniform(-size, size, (trials, 3)))
 

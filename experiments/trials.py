@@ -4,9 +4,9 @@ from collections import Counter
 
 import numpy as np
 
-import estimators
-from estimators import EstimatorError
-from estimators.geometry import pose_errors
+from rigidbench import estimators
+from rigidbench.estimators import EstimatorError
+from rigidbench.estimators.geometry import pose_errors
 
 
 def estimate_each(name: str, **inputs) -> tuple[np.ndarray, list[str]]:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.config import all_configs
+from rigidbench.experiments.config import all_configs
 
 
 def _spread(expected: pd.DataFrame, actual: pd.DataFrame, keys: list[str], column: str) -> tuple[float, float, float]:

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from estimators import backend
+from rigidbench.estimators import backend
 
 # Property tests are derandomised so that a CI run is reproducible; `--hypothesis-seed` still works.
 settings.register_profile("rigidbench", derandomize=True, deadline=None, max_examples=60)

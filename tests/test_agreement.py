@@ -7,9 +7,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-import estimators
-from estimators.geometry import apply, random_rotations
-from estimators.registry import builtin_names
+from rigidbench import estimators
+from rigidbench.estimators.geometry import apply, random_rotations
+from rigidbench.estimators.registry import builtin_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

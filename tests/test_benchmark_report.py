@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from experiments import benchmarks
-from experiments.cli import main
+from rigidbench.experiments import benchmarks
+from rigidbench.experiments.cli import main
 
 
 def _bench(scenario, n, subject, median, problems=1):

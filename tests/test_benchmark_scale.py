@@ -2,9 +2,9 @@
 
 import json
 
-from experiments import benchmarks, report
-from experiments.benchmarks import Subject
-from experiments.cli import main
+from rigidbench.experiments import benchmarks, report
+from rigidbench.experiments.benchmarks import Subject
+from rigidbench.experiments.cli import main
 
 
 def _bench(scenario, n, subject, median, problems=1, **info):

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from estimators.registry import builtin_names
-from experiments.cli import UnknownEstimatorError, main
+from rigidbench.estimators.registry import builtin_names
+from rigidbench.experiments.cli import UnknownEstimatorError, main
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILT_INS = builtin_names()
@@ -24,7 +24,7 @@ def _rigidbench(*args, pythonpath=None):
     if pythonpath:
         env["PYTHONPATH"] = os.pathsep.join([str(pythonpath), env.get("PYTHONPATH", "")])
     return subprocess.run(
-        [sys.executable, "-m", "experiments.cli", *args], capture_output=True, text=True, env=env, cwd=ROOT
+        [sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True, text=True, env=env, cwd=ROOT
     )
 
 
@@ -119,7 +119,7 @@ def test_list_shows_the_peer_plugins(capsys):
     out = capsys.readouterr().out
     for name in ("open3d-umeyama", "scipy-kabsch", "evo-umeyama"):
         assert f"\n{name} " in "\n" + out
-    assert "entry point 'open3d-umeyama' = estimators.peers:Open3DUmeyama (package rigidbench)" in out
+    assert "entry point 'open3d-umeyama' = rigidbench.estimators.peers:Open3DUmeyama (package rigidbench)" in out
 
 
 @pytest.mark.parametrize("name", ["open3d-umeyama", "scipy-kabsch", "evo-umeyama"])
@@ -136,7 +136,7 @@ TABLE3 = ROOT / "experiments" / "configs" / "table3.toml"
 @pytest.fixture
 def no_cells(monkeypatch):
     """Fails the test if any cell is computed: the command must refuse first."""
-    from experiments import runner
+    from rigidbench.experiments import runner
 
     monkeypatch.setattr(runner, "tables", lambda *_, **__: pytest.fail("a cell was computed before the refusal"))
 
@@ -171,7 +171,7 @@ def test_an_unknown_estimator_is_a_named_key_error(tmp_path, capsys):
 @pytest.mark.parametrize("error", [KeyError("a bug"), ValueError("a bug"), TypeError("a bug")], ids=repr)
 def test_a_bug_in_the_code_keeps_its_traceback(error, tmp_path, monkeypatch):
     # Not a user error: main lets it through, so the interpreter prints the traceback and exits 1.
-    from experiments import runner
+    from rigidbench.experiments import runner
 
     def buggy(*_, **__):
         raise error
@@ -182,7 +182,7 @@ def test_a_bug_in_the_code_keeps_its_traceback(error, tmp_path, monkeypatch):
 
 
 def test_a_bug_exits_1_with_a_traceback_from_the_command_line(tmp_path):
-    code = ("import sys; from experiments import cli, runner; "
+    code = ("import sys; from rigidbench.experiments import cli, runner; "
             "runner.run = lambda *_, **__: {}['not a user error']; sys.exit(cli.main(sys.argv[1:]))")  # fmt: skip
     result = subprocess.run([sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out")],
                             capture_output=True, text=True, cwd=ROOT)  # fmt: skip
@@ -213,8 +213,8 @@ def test_a_read_only_out_is_refused_before_any_cell(tmp_path, no_cells, capsys):
 @pytest.mark.parametrize("resume", [False, True], ids=["fresh", "resume"])
 def test_a_read_only_cell_folder_inside_a_writable_out_is_refused_before_any_cell(resume, tmp_path, no_cells,
                                                                                     capsys):  # fmt: skip
-    from experiments import config, runner
-    from experiments.cellstore import CellStore
+    from rigidbench.experiments import config, runner
+    from rigidbench.experiments.cellstore import CellStore
 
     experiment = config.load(TABLE3)
     store = CellStore(tmp_path / "out", experiment, runner.estimator_names(experiment))

@@ -9,13 +9,13 @@ import warnings
 import numpy as np
 import pytest
 
-import estimators
-from estimators import agreement, backend
-from estimators.errors import KernelNotCheckedWarning
-from estimators.geometry import random_rotations
-from experiments import config, runner
-from experiments.cli import main
-from experiments.paths import CONFIG_DIR
+from rigidbench import estimators
+from rigidbench.estimators import agreement, backend
+from rigidbench.estimators.errors import KernelNotCheckedWarning
+from rigidbench.estimators.geometry import random_rotations
+from rigidbench.experiments import config, runner
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.paths import CONFIG_DIR
 
 
 def test_the_agreement_record_matches_the_sources():

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from rounding import rotation_bound, rotation_condition
 
-import estimators
-from estimators import DegenerateInputError, InvalidInputError, backend, compiled
-from estimators.compiled import cache, driver, sums
-from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from rigidbench import estimators
+from rigidbench.estimators import DegenerateInputError, InvalidInputError, backend, compiled
+from rigidbench.estimators.compiled import cache, driver, sums
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
 
 METHODS = backend.COMPILED_METHODS
 
@@ -371,8 +371,8 @@ def _python(code: str, **environment) -> subprocess.CompletedProcess:
 def test_without_numba_the_numpy_path_runs_with_a_warning_or_an_explicit_error():
     code = (
         "import sys; sys.modules['numba'] = None\n"
-        "import warnings, numpy as np, estimators\n"
-        "from estimators import backend\n"
+        "import warnings, numpy as np\nfrom rigidbench import estimators\n"
+        "from rigidbench.estimators import backend\n"
         "with warnings.catch_warnings(record=True) as caught:\n"
         "    warnings.simplefilter('always')\n"
         "    T = estimators.get('dq').estimate(np.eye(3), np.eye(3) + 1)\n"
@@ -382,7 +382,7 @@ def test_without_numba_the_numpy_path_runs_with_a_warning_or_an_explicit_error()
     assert result.stdout.split() == ["numpy", "True", "1.0"], result.stderr
     explicit = _python(code, RIGIDBENCH_BACKEND="compiled")
     assert "the compiled backend needs numba" in explicit.stderr
-    assert "unknown backend 'gpu'" in _python("import estimators", RIGIDBENCH_BACKEND="gpu").stderr
+    assert "unknown backend 'gpu'" in _python("from rigidbench import estimators", RIGIDBENCH_BACKEND="gpu").stderr
 
 
 def _partly_deferred(rng, shape: tuple[int, ...], odd: dict, directions: bool = False) -> dict:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.config import CONFIG_DIR, ConfigError, Tolerance, all_configs, load
+from rigidbench.experiments.config import CONFIG_DIR, ConfigError, Tolerance, all_configs, load
 
 TABLE3 = (CONFIG_DIR / "table3.toml").read_text()
 
@@ -169,7 +169,7 @@ def test_invalid_toml_and_missing_file(tmp_path):
 
 
 def test_unknown_estimator_is_a_config_error(tmp_path):
-    from experiments.runner import estimator_names
+    from rigidbench.experiments.runner import estimator_names
 
     experiment = load(_write(tmp_path, _estimators(TABLE3, '["dq", "nope"]')))
     with pytest.raises(ConfigError, match=r"\[estimators\] expected registered names: arun-svd.*got \['nope'\]"):

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-import estimators
-from estimators import PluginUnavailableError, dualquat
-from estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
-from estimators.conditioning import assess_matrix
-from estimators.geometry import homogeneous
-from estimators.linalg import rotation_quaternion
-from estimators.registry import Estimator, as_estimator, bundled_names
+from rigidbench import estimators
+from rigidbench.estimators import PluginUnavailableError, dualquat
+from rigidbench.estimators.checks import CHECKS, applicable_checks, parametrize_with_checks, run_checks
+from rigidbench.estimators.conditioning import assess_matrix
+from rigidbench.estimators.geometry import homogeneous
+from rigidbench.estimators.linalg import rotation_quaternion
+from rigidbench.estimators.registry import Estimator, as_estimator, bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

@@ -21,12 +21,12 @@ from typing import Any
 
 import pytest
 
-from experiments import config, runner
-from experiments.cellstore import STORE, CellStore, code_sha256
-from experiments.cli import main, parser
-from experiments.config import CONFIG_DIR, Experiment
-from experiments.datasets import MissingDataError
-from experiments.executors import InProcess, dask_executor
+from rigidbench.experiments import config, runner
+from rigidbench.experiments.cellstore import STORE, CellStore, code_sha256
+from rigidbench.experiments.cli import main, parser
+from rigidbench.experiments.config import CONFIG_DIR, Experiment
+from rigidbench.experiments.datasets import MissingDataError
+from rigidbench.experiments.executors import InProcess, dask_executor
 
 BIN = Path(sys.executable).parent
 RIGIDBENCH, DASK = BIN / "rigidbench", BIN / "dask"
@@ -306,8 +306,8 @@ def test_a_killed_worker_still_gives_the_same_files(table3, cluster, tmp_path):
 
 def test_workers_without_the_distributed_extra_say_what_to_install(tmp_path):
     # None in sys.modules makes `import dask` fail as it does where the extra is not installed.
-    code = ("import sys; sys.modules['dask'] = sys.modules['distributed'] = None; from experiments.cli import main; "
-            "sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    code = ("import sys; sys.modules['dask'] = sys.modules['distributed'] = None; "
+            "from rigidbench.experiments.cli import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
     command = [sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out"), "--workers", "2"]
     result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=TIMEOUT)
     assert result.returncode != 0
@@ -324,13 +324,13 @@ def test_an_in_process_run_does_not_import_dask(tmp_path):
         def dask_modules():
             return sorted(m for m in sys.modules if m.split(".")[0] in ("dask", "distributed"))
 
-        import experiments.cli
-        seen = {"import experiments.cli": dask_modules()}
-        from experiments import config, runner
+        from rigidbench.experiments import cli
+        seen = {"import rigidbench.experiments.cli": dask_modules()}
+        from rigidbench.experiments import config, runner
         experiment = config.load(sys.argv[1], overrides={"estimators": ["dq"]})
         runner.run(experiment, Path(sys.argv[2]) / "library")
         seen["runner.run"] = dask_modules()
-        experiments.cli.main(["run", sys.argv[1], "--out", str(Path(sys.argv[2]) / "cli"), "--estimators", "dq"])
+        cli.main(["run", sys.argv[1], "--out", str(Path(sys.argv[2]) / "cli"), "--estimators", "dq"])
         seen["rigidbench run"] = dask_modules()
         print(json.dumps(seen))
     """
@@ -338,7 +338,7 @@ def test_an_in_process_run_does_not_import_dask(tmp_path):
     result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=TIMEOUT)
     assert result.returncode == 0, result.stderr
     seen = json.loads(result.stdout.splitlines()[-1])
-    assert seen == {"import experiments.cli": [], "runner.run": [], "rigidbench run": []}
+    assert seen == {"import rigidbench.experiments.cli": [], "runner.run": [], "rigidbench run": []}
     assert (tmp_path / "library" / "table3.csv").read_bytes() == (tmp_path / "cli" / "table3.csv").read_bytes()
 
 

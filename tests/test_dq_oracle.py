@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from paper_oracle import dq_paper
 
-import estimators
-from estimators.geometry import apply, cost, random_rotations
+from rigidbench import estimators
+from rigidbench.estimators.geometry import apply, cost, random_rotations
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from rounding import EPS
 from scipy.spatial.transform import RigidTransform, Rotation
 
-from estimators import InvalidInputError, dualquat
-from estimators.geometry import homogeneous, random_rotations, rotation_about
+from rigidbench.estimators import InvalidInputError, dualquat
+from rigidbench.estimators.geometry import homogeneous, random_rotations, rotation_about
 
 
 def _random_quaternions(rng, n):

@@ -9,17 +9,16 @@ by 1e-3. Then `rigidbench run` of the committed Table 3 config in that copy, on 
 
 import ast
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from copies import copy_packages
 
-from estimators import agreement
+from rigidbench.estimators import agreement
 
-ROOT = Path(__file__).resolve().parents[1]
 SHIFT = """
 
 def shift(T):
@@ -50,17 +49,16 @@ class Copy:
 
     def __init__(self, folder: Path) -> None:
         self.folder = folder
-        for package in ("estimators", "experiments"):
-            shutil.copytree(ROOT / package, folder / package, ignore=shutil.ignore_patterns("__pycache__"))
+        self.package = copy_packages(folder)
         self.environment = {**os.environ, "PYTHONPATH": str(folder), "RIGIDBENCH_CACHE_DIR": str(folder / "cache")}
         self.environment.pop("RIGIDBENCH_BACKEND", None)
 
     def cli(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "experiments.cli", *args], capture_output=True, text=True,
-                              env=self.environment, cwd=self.folder, timeout=1800)  # fmt: skip
+        return subprocess.run([sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True,
+                              text=True, env=self.environment, cwd=self.folder, timeout=1800)  # fmt: skip
 
     def table3(self, out: str) -> subprocess.CompletedProcess:
-        result = self.cli("run", str(self.folder / "experiments/configs/table3.toml"), "--out", str(self.folder / out))
+        result = self.cli("run", str(self.package / "experiments/configs/table3.toml"), "--out", str(self.folder / out))
         assert result.returncode == 0, result.stderr[-3000:]
         return result
 
@@ -81,7 +79,7 @@ def _drifting_estimators(diff: subprocess.CompletedProcess) -> set[str]:
 
 @pytest.mark.parametrize("method", sorted(agreement.METHOD_SOURCES))
 def test_an_edit_to_a_methods_module_changes_the_default_backends_results(copy, method):
-    module = copy.folder / "estimators" / agreement.METHOD_SOURCES[method]
+    module = copy.package / "estimators" / agreement.METHOD_SOURCES[method]
     original = module.read_text()
     module.write_text(_shifted(original))
     try:
@@ -105,7 +103,7 @@ def test_an_edit_to_a_methods_module_changes_the_default_backends_results(copy, 
 
 
 def test_an_edit_to_a_kernel_alone_runs_the_reference_and_diff_says_so(copy):
-    kernels = copy.folder / "estimators" / "compiled" / "solvers.py"
+    kernels = copy.package / "estimators" / "compiled" / "solvers.py"
     original = kernels.read_text()
     assert original.count("        T[i, 3] = t\n") == 2
     kernels.write_text(original.replace("        T[i, 3] = t\n", "        T[i, 3] = t + 1e-3\n"))

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import estimators
-from estimators.registry import builtin_names, bundled_names
-from experiments import results, runner
-from experiments.cli import main
-from experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
+from rigidbench import estimators
+from rigidbench.estimators.registry import builtin_names, bundled_names
+from rigidbench.experiments import results, runner
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
 
 # Every shipped config but the ICP ones, shrunk through the loader: the committed configs with fewer cells.
 SMALL = {
@@ -66,7 +66,7 @@ def test_table3_has_a_row_per_estimator_and_size(reproduced):
 
 def test_table3_statistics_are_the_documented_aggregation():
     # Recompute sd_x for one estimator from the same draws by hand.
-    from experiments import scenes
+    from rigidbench.experiments import scenes
 
     experiment = small("table3")
     sets = experiment.settings.trials.point_sets
@@ -82,7 +82,7 @@ def test_table3_statistics_are_the_documented_aggregation():
 
 
 def test_points_are_distinct_vertices():
-    from experiments import scenes
+    from rigidbench.experiments import scenes
 
     experiment = small("table3")
     sets = scenes.vertex_sets(scenes.rng_for(experiment, 30), scenes.model_of(experiment.settings.scene), 30, 25)
@@ -103,7 +103,7 @@ def test_accuracy_results_are_bit_for_bit_reproducible(reproduced, tmp_path):
 
 def test_fig4_rows_split_samples_as_the_paper(reproduced):
     table = pd.read_csv(reproduced / "fig4.csv")
-    from experiments.kinds.timing import KIND
+    from rigidbench.experiments.kinds.timing import KIND
 
     assert tuple(table.columns) == KIND.tables["timing"]
     blocks = pd.read_csv(reproduced / "fig4_blocks.csv")
@@ -132,7 +132,7 @@ def test_fig4_rows_split_samples_as_the_paper(reproduced):
 def _preempted(blocks: pd.DataFrame, table: pd.DataFrame, rng: np.random.Generator, whole_block: bool) -> tuple:
     """The timing tables of a run beside a busy process: a few blocks of every size (fewer than a quarter) slowed
     1.5-3x, or one whole block (every size, every column) slowed 3x; summaries recomputed from the blocks."""
-    from experiments.kinds.timing.run import intervals
+    from rigidbench.experiments.kinds.timing.run import intervals
 
     factor = np.ones(len(blocks))
     if whole_block:
@@ -168,8 +168,8 @@ def _without_numbers(text: str) -> list[str]:
 
 def _committed_fig4() -> tuple[Experiment, dict[str, pd.DataFrame]]:
     """The shipped fig4 config and its committed tables (the conditions table empty where a set predates it)."""
-    from experiments.kinds.timing import KIND
-    from experiments.paths import RESULTS_DIR
+    from rigidbench.experiments.kinds.timing import KIND
+    from rigidbench.experiments.paths import RESULTS_DIR
 
     experiment = next(e for e in all_configs(CONFIG_DIR) if e.name == "fig4")
     files = {}
@@ -183,7 +183,7 @@ def _committed_fig4() -> tuple[Experiment, dict[str, pd.DataFrame]]:
 def test_fig4_verdicts_hold_under_preemption(whole_block):
     """The guarantee (docs/design.md, Sec. 13): a busy neighbour that slows a few blocks, or one whole block, moves
     no verdict and no sentence of the section, numbers aside."""
-    from experiments.kinds.timing import report as timing_report
+    from rigidbench.experiments.kinds.timing import report as timing_report
 
     experiment, files = _committed_fig4()
     table, blocks = files["fig4.csv"], files["fig4_blocks.csv"]
@@ -210,7 +210,7 @@ def _law_blocks(name: str, seconds: np.ndarray, sizes: list[int], spread: float)
 
 
 def _law_table(blocks: pd.DataFrame) -> pd.DataFrame:
-    from experiments.kinds.timing.run import intervals
+    from rigidbench.experiments.kinds.timing.run import intervals
 
     return pd.DataFrame([{"estimator": name, "n_samples": n, **intervals(group)}
                          for (name, n), group in blocks.groupby(["estimator", "n_samples"])])  # fmt: skip
@@ -233,7 +233,7 @@ FIG4_SIZES = [3, 10, 30, 1000, 10_000, 100_000, 1_000_000]
 def test_fig4_verdicts_flip_with_the_data(law, spread, slope, paper_range):
     """Each verdict follows data that really differ: the slope's band tells n from n log n, n^0.9 and a bent or
     noisy line; the paper's range tells a fixed cost from a per-sample one."""
-    from experiments.kinds.timing import report as timing_report
+    from rigidbench.experiments.kinds.timing import report as timing_report
 
     samples = np.array(FIG4_SIZES, float)
     blocks = _law_blocks("dq", law(samples), FIG4_SIZES, spread)
@@ -247,7 +247,7 @@ def test_fig4_verdicts_flip_with_the_data(law, spread, slope, paper_range):
 
 
 def test_fig4_band_and_orderings_follow_their_inputs():
-    from experiments.kinds.timing import report as timing_report
+    from rigidbench.experiments.kinds.timing import report as timing_report
 
     # n log n's slope over 1e4-1e6 is 1.088, beyond the band; over 1e9-1e10 it is 1.044, inside: not told apart.
     assert timing_report.tells_n_from_n_log_n([10_000, 100_000, 1_000_000])
@@ -264,7 +264,7 @@ def test_fig4_band_and_orderings_follow_their_inputs():
 
 
 def test_fig4_conditions_sentence_reads_the_conditions_table():
-    from experiments.kinds.timing import report as timing_report
+    from rigidbench.experiments.kinds.timing import report as timing_report
 
     rows = [("fig4", 500_000, 500_000, 1, 0.025), ("points", 1_000_000, 0, 1, 0.007),
             ("points, all threads", 1_000_000, 0, 2, 0.0035), ("points alone", 500_000, 0, 1, 0.0035)]  # fmt: skip
@@ -280,7 +280,7 @@ def test_fig4_conditions_sentence_reads_the_conditions_table():
 
 
 def test_points_only_estimators_get_points_only():
-    from experiments.kinds.timing.run import split_samples
+    from rigidbench.experiments.kinds.timing.run import split_samples
 
     assert split_samples(30, supports_directions=False) == (30, 0)
     assert split_samples(30, supports_directions=True) == (15, 15)
@@ -314,7 +314,7 @@ def test_report_shows_published_and_regenerated_values(reproduced):
 
 
 def test_report_says_when_results_are_missing(tmp_path):
-    from experiments.report import write_report
+    from rigidbench.experiments.report import write_report
 
     write_report(tmp_path, tmp_path / "paper")
     text = (tmp_path / "paper" / "report.md").read_text()
@@ -323,7 +323,7 @@ def test_report_says_when_results_are_missing(tmp_path):
 
 
 def test_the_report_is_rebuilt_from_the_result_files_alone(reproduced, tmp_path):
-    from experiments.report import write_report
+    from rigidbench.experiments.report import write_report
 
     paper = reproduced / "paper"
     write_report(reproduced, tmp_path)
@@ -581,7 +581,7 @@ def test_degenerate_raw_solvers_show_the_limit(reproduced):
 def test_classification_of_outcomes():
     from types import SimpleNamespace
 
-    from experiments.kinds.degenerate.run import classify
+    from rigidbench.experiments.kinds.degenerate.run import classify
 
     study = SimpleNamespace(correct_rotation_deg=1e-4, optimal_cost_rtol=1e-6)
     eye = np.eye(4)

@@ -5,11 +5,11 @@ import warnings
 import numpy as np
 import pytest
 
-import estimators
-from estimators import DegenerateInputError, IllConditionedWarning, InvalidInputError, dualquat
-from estimators.conditioning import MAX_IMPRECISION
-from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
-from estimators.registry import bundled_names
+from rigidbench import estimators
+from rigidbench.estimators import DegenerateInputError, IllConditionedWarning, InvalidInputError, dualquat
+from rigidbench.estimators.conditioning import MAX_IMPRECISION
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from rigidbench.estimators.registry import bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

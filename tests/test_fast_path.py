@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from rounding import rotation_bound, rotation_condition
 
-import estimators
-from estimators import InvalidInputError, dualquat, linalg
-from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
-from estimators.problem import Moments
-from estimators.registry import builtin_names
+from rigidbench import estimators
+from rigidbench.estimators import InvalidInputError, dualquat, linalg
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from rigidbench.estimators.problem import Moments
+from rigidbench.estimators.registry import builtin_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

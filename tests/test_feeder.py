@@ -4,7 +4,7 @@ from collections import Counter
 
 import numpy as np
 
-from experiments.models import feeder
+from rigidbench.experiments.models import feeder
 
 
 def test_vertex_count_and_bounding_box():

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-import estimators
-from estimators import InvalidInputError
-from estimators.geometry import apply, homogeneous, pose_errors, rotation_about
-from estimators.registry import bundled_names
-from experiments import datasets, frontends
-from experiments.config import load
-from experiments.frontends import CorrespondenceError
-from experiments.kinds.registration.run import perturbed_start, synthetic_pair
+from rigidbench import estimators
+from rigidbench.estimators import InvalidInputError
+from rigidbench.estimators.geometry import apply, homogeneous, pose_errors, rotation_about
+from rigidbench.estimators.registry import bundled_names
+from rigidbench.experiments import datasets, frontends
+from rigidbench.experiments.config import load
+from rigidbench.experiments.frontends import CorrespondenceError
+from rigidbench.experiments.kinds.registration.run import perturbed_start, synthetic_pair
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -57,7 +57,7 @@ def test_normals_give_direction_pairs_to_estimators_that_take_them(small_pair):
 
 
 def test_kiss_icp_front_end_matches_kiss_icp_own_registration(small_pair):
-    from experiments.frontends.kiss import kiss_icp_own
+    from rigidbench.experiments.frontends.kiss import kiss_icp_own
 
     pair, start = small_pair
     ours = frontends.align(pair.source, pair.target, estimator="dq", frontend="kiss-icp", init=start, voxel=8.0,
@@ -70,7 +70,7 @@ def test_kiss_icp_front_end_matches_kiss_icp_own_registration(small_pair):
 
 
 def test_ransac_recovers_a_motion_from_matches_with_outliers(rng):
-    from experiments.frontends.open3d_frontend import ransac
+    from rigidbench.experiments.frontends.open3d_frontend import ransac
 
     source = rng.uniform(-1, 1, (300, 3))
     T = homogeneous(rotation_about([1, 2, 3], 1.0), [0.5, -0.2, 0.3])
@@ -81,7 +81,7 @@ def test_ransac_recovers_a_motion_from_matches_with_outliers(rng):
 
 
 def test_ransac_never_feeds_a_degenerate_sample_to_the_estimator(rng):
-    from experiments.frontends.open3d_frontend import _plausible
+    from rigidbench.experiments.frontends.open3d_frontend import _plausible
 
     a = rng.uniform(-1, 1, (1000, 3, 3))
     a[:500, 2] = (a[:500, 0] + a[:500, 1]) / 2  # collinear triples
@@ -131,7 +131,7 @@ def test_collinear_pairs_are_a_degenerate_error_not_a_pose():
 
 
 def test_large_clouds_run_without_dense_matrices(rng):
-    from experiments.models import feeder
+    from rigidbench.experiments.models import feeder
 
     points, _ = feeder().sample_surface(rng, 150_000)
     T = homogeneous(rotation_about([0, 0, 1], 0.02), [1.0, 0, 0])
@@ -178,8 +178,8 @@ def test_global_registration_recovers_the_3dmatch_pair():
 def test_registration_experiment_records_runs_history_and_failures(tmp_path, monkeypatch):
     import pandas as pd
 
-    from experiments import runner
-    from experiments.kinds.registration import run as registration
+    from rigidbench.experiments import runner
+    from rigidbench.experiments.kinds.registration import run as registration
 
     overrides = {
         "estimators": ["dq", "open3d-umeyama"],
@@ -205,7 +205,7 @@ def test_registration_experiment_records_runs_history_and_failures(tmp_path, mon
     first = history[(history.frontend == "kdtree") & (history.estimator == "dq")]
     assert first.iteration.iloc[0] == 0 and first.rotation_error_deg.iloc[0] > 5  # starts 10 degrees off
     assert first.rotation_error_deg.iloc[-1] < 1
-    from experiments.report import write_report
+    from rigidbench.experiments.report import write_report
 
     write_report(tmp_path, tmp_path / "paper")  # the figure comes from the result files
     assert (tmp_path / "paper" / "icp_synthetic.svg").is_file()
@@ -255,7 +255,7 @@ def test_bad_init_is_refused_before_any_work(small_pair, frontend, case):
 
 
 def test_init_with_only_rounding_error_is_accepted():
-    from experiments.frontends.base import check_pose
+    from rigidbench.experiments.frontends.base import check_pose
 
     rng = np.random.default_rng(3)
     R = np.eye(3)
@@ -335,7 +335,7 @@ def test_numpy_numbers_are_valid_options():
 @pytest.mark.parametrize("case", ["nan", "scaled", "reflection"])
 def test_kiss_icp_own_refuses_a_bad_init_before_kiss_icp_sees_it(small_pair, case):
     """kiss-icp's Sophus would abort the whole process on a matrix that is not a rotation."""
-    from experiments.frontends.kiss import kiss_icp_own
+    from rigidbench.experiments.frontends.kiss import kiss_icp_own
 
     pair, _ = small_pair
     init, match = BAD_INITS[case]

@@ -7,11 +7,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import estimators
-from estimators.geometry import apply, homogeneous, rotation_about, rotation_error
-from estimators.historical import no_reflection
-from estimators.registry import builtin_names, bundled_names, historical_names
-from experiments.cli import main
+from rigidbench import estimators
+from rigidbench.estimators.geometry import apply, homogeneous, rotation_about, rotation_error
+from rigidbench.estimators.historical import no_reflection
+from rigidbench.estimators.registry import builtin_names, bundled_names, historical_names
+from rigidbench.experiments.cli import main
 
 VARIANTS = [
     "historical-svd-float32",
@@ -53,7 +53,7 @@ def test_no_default_set_contains_them():
     defaults = set(estimators.names()) | set(builtin_names()) | set(bundled_names())
     assert not defaults & set(VARIANTS)
     assert not any(estimators.get(name).historical for name in estimators.names())
-    from experiments.runner import estimator_names  # what a config's estimators = "all" runs
+    from rigidbench.experiments.runner import estimator_names  # what a config's estimators = "all" runs
 
     assert not set(estimator_names(SimpleNamespace(estimators="all"))) & set(VARIANTS)
 
@@ -158,7 +158,7 @@ def test_rigidbench_list_shows_them_only_when_asked(capsys):
 
 def test_rigidbench_check_leaves_them_out_by_default(capsys, monkeypatch):
     checked = []
-    monkeypatch.setattr("experiments.cli.run_checks", lambda estimator: checked.append(estimator.name) or [])
+    monkeypatch.setattr("rigidbench.experiments.cli.run_checks", lambda estimator: checked.append(estimator.name) or [])
     assert main(["check"]) == 0
     assert checked == estimators.names()
     assert main(["check", "historical-svd-transposed"]) == 0  # by name, as any estimator
@@ -167,7 +167,7 @@ def test_rigidbench_check_leaves_them_out_by_default(capsys, monkeypatch):
 
 def test_a_variant_is_used_without_loading_the_plugins():
     code = (
-        "import sys, numpy as np, estimators\n"
+        "import sys, numpy as np\nfrom rigidbench import estimators\n"
         "a = np.random.default_rng(0).standard_normal((10, 3))\n"
         "estimators.get('historical-svd-transposed').estimate(a, a + 1)\n"
         "estimators.get('dq').estimate(a, a + 1)\n"

@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from copies import copy_packages
 
-import experiments
-from estimators.registry import REGISTRY
-from experiments import config, resultset, runner
-from experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
-from experiments.cli import main
-from experiments.config import CONFIG_DIR
-from experiments.results import published_by_this_code
+from rigidbench.estimators.registry import REGISTRY
+from rigidbench.experiments import config, resultset, runner
+from rigidbench.experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.config import CONFIG_DIR
+from rigidbench.experiments.results import published_by_this_code
 
 NAMES = ["dq", "arun-svd"]
 SIZES = (5, 10)  # two cells: one damaged, one resumed
@@ -376,15 +376,13 @@ def test_a_published_set_of_another_estimator_version_is_not_skipped(tmp_path, c
     assert f"cells: {_cell_count(experiment)} computed, 0 resumed" in capsys.readouterr().out
 
 
-CODE_HASH = "from experiments.cellstore import code_sha256; print(code_sha256())"
+CODE_HASH = "from rigidbench.experiments.cellstore import code_sha256; print(code_sha256())"
 
 
 def test_the_code_hash_covers_every_file_of_the_packages_but_caches(tmp_path):
     # A copy of the packages, so that the test changes files of its own: a published table the code reads, a
     # config, and (not counted) a compiled cache.
-    code = Path(experiments.__file__).resolve().parents[1]  # the code under test, wherever it is imported from
-    for package in ("estimators", "experiments"):
-        shutil.copytree(code / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    package = copy_packages(tmp_path)
 
     def code_hash() -> str:
         env = {**os.environ, "PYTHONPATH": str(tmp_path)}
@@ -393,14 +391,14 @@ def test_the_code_hash_covers_every_file_of_the_packages_but_caches(tmp_path):
         return result.stdout.strip()
 
     original = code_hash()
-    cache = tmp_path / "experiments" / "__pycache__"
+    cache = package / "experiments" / "__pycache__"
     cache.mkdir()
     (cache / "kernel.nbi").write_bytes(b"compiled")
     assert code_hash() == original
-    published = tmp_path / "experiments" / "published" / "table3.csv"
+    published = package / "experiments" / "published" / "table3.csv"
     published.write_text(published.read_text() + "\n")
     changed = code_hash()
     assert changed != original
-    configs = tmp_path / "experiments" / "configs" / "noise.toml"
+    configs = package / "experiments" / "configs" / "noise.toml"
     configs.write_text(configs.read_text() + "\n")
     assert code_hash() not in (original, changed)

@@ -22,8 +22,9 @@ STEPS = {
     "parallel batch": "estimators.get('horn-quaternion').estimate(np.stack([model] * 100), np.stack([measured] * 100))",
 }
 _SCRIPT = """
-import numpy as np, estimators
-from estimators.geometry import random_rotations
+import numpy as np
+from rigidbench import estimators
+from rigidbench.estimators.geometry import random_rotations
 rng = np.random.default_rng(5)
 R = random_rotations(rng)
 model = rng.uniform(-1, 1, (12, 3)); measured = model @ R.T + 1.0
@@ -65,7 +66,7 @@ def test_two_processes_sharing_an_empty_cache_both_succeed_with_the_same_answer(
     cache, results = built
     assert [r.returncode for r in results] == [0, 0], [r.stderr[-2000:] for r in results]
     assert results[0].stdout == results[1].stdout
-    from estimators.compiled import cache as kernel_cache
+    from rigidbench.estimators.compiled import cache as kernel_cache
 
     assert kernel_cache.complete(_kernels_folder(cache))
     assert not [p.name for p in (cache / "kernels").iterdir() if p.name.startswith(".")], "a private folder is left"
@@ -110,14 +111,14 @@ def test_a_broken_cache_is_rebuilt_never_loaded(built, tmp_path, damage):
     assert result.returncode == 0, result.stderr[-3000:]
     assert "compiling the estimators' kernels" in result.stderr
     assert result.stdout == results[0].stdout
-    from estimators.compiled import cache as kernel_cache
+    from rigidbench.estimators.compiled import cache as kernel_cache
 
     assert kernel_cache.complete(_kernels_folder(copy))
 
 
 def test_the_cache_key_reads_a_methods_constants_not_its_code(monkeypatch):
-    from estimators import horn_orthonormal
-    from estimators.compiled import cache as kernel_cache
+    from rigidbench.estimators import horn_orthonormal
+    from rigidbench.estimators.compiled import cache as kernel_cache
 
     assert "horn_orthonormal.py" not in {path.name for path in kernel_cache.SOURCES}
     before = kernel_cache.fingerprint()

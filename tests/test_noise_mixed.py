@@ -9,15 +9,15 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-import estimators
-from experiments import runner
-from experiments.config import CONFIG_DIR, Experiment, load
-from experiments.figures import svg_text
-from experiments.kinds.mixed import report as mixed_report
-from experiments.kinds.mixed.run import _paired_row, wilcoxon_p
-from experiments.kinds.noise import PREDICTED_STATISTICS, prediction
-from experiments.kinds.noise.run import run_cell
-from experiments.report import Context
+from rigidbench import estimators
+from rigidbench.experiments import runner
+from rigidbench.experiments.config import CONFIG_DIR, Experiment, load
+from rigidbench.experiments.figures import svg_text
+from rigidbench.experiments.kinds.mixed import report as mixed_report
+from rigidbench.experiments.kinds.mixed.run import _paired_row, wilcoxon_p
+from rigidbench.experiments.kinds.noise import PREDICTED_STATISTICS, prediction
+from rigidbench.experiments.kinds.noise.run import run_cell
+from rigidbench.experiments.report import Context
 
 SMALL = {
     "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from experiments import runner
-from experiments.config import CONFIG_DIR, load
-from experiments.results import diff_results
+from rigidbench.experiments import runner
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.results import diff_results
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,8 +27,8 @@ SUBSET = {
 RUN_SUBSET = """
 import json, sys
 from pathlib import Path
-from experiments import runner
-from experiments.config import CONFIG_DIR, load
+from rigidbench.experiments import runner
+from rigidbench.experiments.config import CONFIG_DIR, load
 for name, overrides in json.loads(sys.argv[1]).items():
     runner.run(load(CONFIG_DIR / f"{name}.toml", overrides=overrides), Path(sys.argv[2]))
 """

@@ -110,7 +110,7 @@ def site(tmp_path_factory) -> Path:
 
 def _rigidbench(site: Path, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "experiments.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True, text=True,
                           env=env, cwd=ROOT)  # fmt: skip
 
 
@@ -118,10 +118,10 @@ def test_the_registry_survives_a_clash_and_a_failing_import(site):
     listed = _rigidbench(site, "list")
     assert listed.returncode == 0, listed.stderr
     assert "skipping estimator plugin entry point 'dq' = broken_plugins:gibbs (package broken-plugins)" in listed.stderr
-    assert "the name 'dq' is taken by estimators.dq.solve; rename the entry point" in listed.stderr
+    assert "the name 'dq' is taken by rigidbench.estimators.dq.solve; rename the entry point" in listed.stderr
     assert listed.stderr.count("skipping estimator plugin entry point 'broken-import'") == 1
     assert "\ndq " in "\n" + listed.stdout and "broken-gibbs" in listed.stdout  # the rest loaded: never partial
-    assert "[points + directions; estimators.dq.solve]" in listed.stdout  # the built-in kept its name
+    assert "[points + directions; rigidbench.estimators.dq.solve]" in listed.stdout  # the built-in kept its name
 
 
 @pytest.mark.parametrize(
@@ -162,7 +162,7 @@ def test_failed_trials_are_recorded_with_the_estimators_message(site):
     code = textwrap.dedent(
         """
         import numpy as np
-        from experiments import trials
+        from rigidbench.experiments import trials
         rng = np.random.default_rng(1)
         model = rng.uniform(-1, 1, (3, 8, 3))
         _, outcomes = trials.estimate_each("broken-value-error", model_points=model, measured_points=model)

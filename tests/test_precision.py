@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from rounding import EPS, rotation_condition
 
-import estimators
-from estimators import DegenerateInputError, IllConditionedWarning
-from estimators.conditioning import MAX_IMPRECISION, assess_problem, summation_depth
-from estimators.geometry import random_rotations, rotation_error
-from estimators.moments import CHUNK
-from estimators.registry import builtin_names
+from rigidbench import estimators
+from rigidbench.estimators import DegenerateInputError, IllConditionedWarning
+from rigidbench.estimators.conditioning import MAX_IMPRECISION, assess_problem, summation_depth
+from rigidbench.estimators.geometry import random_rotations, rotation_error
+from rigidbench.estimators.moments import CHUNK
+from rigidbench.estimators.registry import builtin_names
 
 pytestmark = pytest.mark.usefixtures("each_backend")
 

@@ -9,10 +9,10 @@ from types import SimpleNamespace
 
 import pytest
 
-from experiments import results, runner
-from experiments.cli import main
-from experiments.config import CONFIG_DIR, load
-from experiments.report import Context, environment_section
+from rigidbench.experiments import results, runner
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.report import Context, environment_section
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"sizes": [5], "estimators": ["dq", "arun-svd"], "trials": {"point_sets": 2, "noise_draws": 2}}

@@ -6,13 +6,13 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-import estimators
-from experiments import scenes
-from experiments.config import CONFIG_DIR, load
-from experiments.kinds.readings import AGGREGATIONS, ORIGINS, STATED
-from experiments.kinds.readings import report as readings_report
-from experiments.kinds.readings import run as readings
-from experiments.stats import holm
+from rigidbench import estimators
+from rigidbench.experiments import scenes
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.kinds.readings import AGGREGATIONS, ORIGINS, STATED
+from rigidbench.experiments.kinds.readings import report as readings_report
+from rigidbench.experiments.kinds.readings import run as readings
+from rigidbench.experiments.stats import holm
 
 EXPERIMENT = load(CONFIG_DIR / "table3_readings.toml")
 VERTICES = scenes.model_of(EXPERIMENT.settings.scene).vertices

@@ -8,9 +8,9 @@ from importlib import metadata
 import numpy as np
 import pytest
 
-import estimators
-from estimators import arun_svd, registry
-from estimators.checks import run_checks
+from rigidbench import estimators
+from rigidbench.estimators import arun_svd, registry
+from rigidbench.estimators.checks import run_checks
 
 
 def test_names_are_sorted_and_include_the_built_ins():
@@ -83,8 +83,8 @@ def test_two_estimators_claiming_one_name_is_an_error_naming_both(fresh_registry
 @pytest.fixture
 def plugin_module(tmp_path, monkeypatch):
     source = textwrap.dedent('''
-        import estimators
-        from estimators import arun_svd
+        from rigidbench import estimators
+        from rigidbench.estimators import arun_svd
 
         def fit(model_points, measured_points, *, point_weights, **_):
             """A plain function plugin."""
@@ -166,7 +166,7 @@ def test_two_in_tree_estimators_claiming_one_name_is_an_error(fresh_registry):
 def test_plugin_whose_library_is_missing_is_skipped_quietly(fresh_registry, tmp_path, monkeypatch):
     _, plugins = fresh_registry
     (tmp_path / "needs_library.py").write_text(
-        "from estimators import PluginUnavailableError\n"
+        "from rigidbench.estimators import PluginUnavailableError\n"
         "class Fit:\n"
         "    def __init__(self):\n"
         "        raise PluginUnavailableError('somelib is not installed; pip install somelib')\n"
@@ -185,7 +185,7 @@ def test_a_built_in_is_used_without_loading_the_plugins():
     import subprocess
 
     code = (
-        "import sys, numpy as np, estimators\n"
+        "import sys, numpy as np\nfrom rigidbench import estimators\n"
         "a = np.random.default_rng(0).standard_normal((10, 3))\n"
         "estimators.get('dq').estimate(a, a + 1)\n"
         "assert 'open3d' not in sys.modules, 'open3d imported'\n"

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.kinds.registration import report as registration_report
-from experiments.stats import SAME_TO_ROUNDING_DEG
+from rigidbench.experiments.kinds.registration import report as registration_report
+from rigidbench.experiments.stats import SAME_TO_ROUNDING_DEG
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from experiments import cellstore, resultset, runner
-from experiments.cli import main
-from experiments.config import CONFIG_DIR, load
-from experiments.results import check_provenance
+from rigidbench.experiments import cellstore, resultset, runner
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.results import check_provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"sizes": [5], "estimators": ["dq", "arun-svd"], "trials": {"point_sets": 2, "noise_draws": 2}}
@@ -100,7 +100,7 @@ SLOW_RUN = textwrap.dedent(
     """
     import os, signal, sys, time
     from pathlib import Path
-    from experiments import cli, config, runner
+    from rigidbench.experiments import cli, config, runner
     replace = os.replace
     def slow(source, target):
         if Path(target).parent == Path(sys.argv[1]):  # a file of the set moving into place

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from estimators.geometry import apply, homogeneous
-from experiments import datasets, scans
-from experiments.cli import main
-from experiments.scans import ScanFormatError, read_scan
+from rigidbench.estimators.geometry import apply, homogeneous
+from rigidbench.experiments import datasets, scans
+from rigidbench.experiments.cli import main
+from rigidbench.experiments.scans import ScanFormatError, read_scan
 
 POINTS = np.array([[0.0, 1.5, -2.0], [3.25, 4.0, 5.5], [-1.0, -2.0, 0.125]])
 

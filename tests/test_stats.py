@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from experiments.stats import median_interval, paired_difference
+from rigidbench.experiments.stats import median_interval, paired_difference
 
 
 def test_paired_difference_of_a_known_shift(rng):

@@ -5,10 +5,10 @@ expectation in 95% of replications, within binomial error."""
 import numpy as np
 import pytest
 
-import estimators
-from experiments import scenes
-from experiments.config import CONFIG_DIR, load
-from experiments.kinds.montecarlo import run, statistics
+from rigidbench import estimators
+from rigidbench.experiments import scenes
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.kinds.montecarlo import run, statistics
 
 REPLICATIONS = 1000
 COVERAGE_STREAM = 90  # (seed, N, 90, r): apart from every stream the kind itself draws from

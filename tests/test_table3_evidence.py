@@ -8,16 +8,16 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-import estimators
-from estimators.geometry import homogeneous, rotation_about
-from experiments import runner
-from experiments.config import CONFIG_DIR, load
-from experiments.kinds.historical import report as historical_report
-from experiments.kinds.montecarlo import PARAMETERS, statistics
-from experiments.kinds.montecarlo import report as table3_report
-from experiments.kinds.montecarlo import run as table3_run
-from experiments.kinds.sensitivity import report as sensitivity_report
-from experiments.stats import holm
+from rigidbench import estimators
+from rigidbench.estimators.geometry import homogeneous, rotation_about
+from rigidbench.experiments import runner
+from rigidbench.experiments.config import CONFIG_DIR, load
+from rigidbench.experiments.kinds.historical import report as historical_report
+from rigidbench.experiments.kinds.montecarlo import PARAMETERS, statistics
+from rigidbench.experiments.kinds.montecarlo import report as table3_report
+from rigidbench.experiments.kinds.montecarlo import run as table3_run
+from rigidbench.experiments.kinds.sensitivity import report as sensitivity_report
+from rigidbench.experiments.stats import holm
 
 SIGMA, EXTENTS, AXIS = 0.5, (322.0, 84.0, 151.0), (3.0, 4.0, 6.0)
 T_TRUE = homogeneous(rotation_about(AXIS, np.radians(36.0)), np.array([7.0, 8.0, 13.0]))

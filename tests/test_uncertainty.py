@@ -13,11 +13,17 @@ from rounding import EPS, rotation_bound
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-import estimators
-from estimators import DegenerateInputError, InvalidInputError, covariance, pose_standard_deviations, uncertainty
-from estimators.dualquat import K, rotation_to_quaternion
-from estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
-from experiments.models import feeder
+from rigidbench import estimators
+from rigidbench.estimators import (
+    DegenerateInputError,
+    InvalidInputError,
+    covariance,
+    pose_standard_deviations,
+    uncertainty,
+)
+from rigidbench.estimators.dualquat import K, rotation_to_quaternion
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
+from rigidbench.experiments.models import feeder
 
 # Monte Carlo against the prediction.
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rounding import rotation_bound
 
-from estimators import DegenerateInputError, InvalidInputError, covariance
-from estimators.geometry import homogeneous, random_rotations
+from rigidbench.estimators import DegenerateInputError, InvalidInputError, covariance
+from rigidbench.estimators.geometry import homogeneous, random_rotations
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-import estimators
-from estimators import DegenerateInputError, InvalidInputError
-from estimators.geometry import apply, homogeneous, random_rotations, rotation_error
-from estimators.problem import MAX_BATCH_DIMENSIONS
-from estimators.registry import as_estimator, bundled_names
+from rigidbench import estimators
+from rigidbench.estimators import DegenerateInputError, InvalidInputError
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_error
+from rigidbench.estimators.problem import MAX_BATCH_DIMENSIONS
+from rigidbench.estimators.registry import as_estimator, bundled_names
 
 # The compiled path and the numpy reference are held to the same tests (conftest.each_backend).
 pytestmark = pytest.mark.usefixtures("each_backend")

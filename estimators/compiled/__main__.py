@@ -1,5 +1,5 @@
-"""`python -m estimators.compiled`: compile (or load) every kernel, so that later calls start fast; prints how long
-that took. `make setup` runs it."""
+"""`python -m rigidbench.estimators.compiled`: compile (or load) every kernel, so that later calls start fast; prints
+how long that took. `make setup` runs it."""
 
 from . import PREPARE_SECONDS, cache, warm  # importing the package compiles or loads the kernels
 

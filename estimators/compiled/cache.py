@@ -54,7 +54,7 @@ def fingerprint() -> str:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     for module, names in CONSTANTS.items():
-        values = vars(importlib.import_module(f"{PACKAGE.parent.name}.{module}"))
+        values = vars(importlib.import_module(f"..{module}", __package__))
         for name in names:
             digest.update(f"{module}.{name}\0{np.asarray(values[name]).tobytes().hex()}\0".encode())
     return digest.hexdigest()[:16]

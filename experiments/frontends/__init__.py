@@ -1,6 +1,6 @@
 """ICP front-ends: each turns two scans and a pose into correspondences that any registered estimator solves.
 
-from experiments import frontends
+from rigidbench.experiments import frontends
 result = frontends.align(source, target, estimator="dq", frontend="kdtree", init=T0)
 result.transform, result.converged, result.history
 """

@@ -8,7 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
-from estimators import DegenerateInputError, InvalidInputError
+from rigidbench.estimators import DegenerateInputError, InvalidInputError
 
 
 class CorrespondenceError(DegenerateInputError):
@@ -157,7 +157,7 @@ def spacing(points: np.ndarray, rng: np.random.Generator, sample: int = 2000, tr
 
 def pose_change(delta: np.ndarray) -> tuple[float, float]:
     """(rotation in degrees, translation) of a pose change."""
-    from estimators.geometry import pose_errors
+    from rigidbench.estimators.geometry import pose_errors
 
     rotation, translation = pose_errors(delta, np.eye(4))
     return float(rotation), float(translation)

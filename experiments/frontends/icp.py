@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import estimators
+from rigidbench import estimators
 
 from .base import CorrespondenceError, Frontend, check_cloud, check_pose, int_option, pose_change, real_option
 

@@ -3,7 +3,7 @@
 import numpy as np
 from scipy.spatial import cKDTree
 
-from estimators.geometry import apply
+from rigidbench.estimators.geometry import apply
 
 from .base import (
     CorrespondenceError,

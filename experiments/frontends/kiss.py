@@ -16,7 +16,7 @@ stalls about 1 degree off.)
 import numpy as np
 from scipy.spatial import cKDTree
 
-from estimators.geometry import apply
+from rigidbench.estimators.geometry import apply
 
 from .base import CorrespondenceError, Correspondences, check_pose, int_option, positive_option, real_option
 

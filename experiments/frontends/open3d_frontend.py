@@ -9,7 +9,7 @@ chosen estimator as one batched call per round, then refits the best hypothesis 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from estimators.geometry import apply
+from rigidbench.estimators.geometry import apply
 
 from .base import (
     CorrespondenceError,

@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import estimators
-from experiments import config, runner
-from experiments.benchmarks import SCALE_CONFIG, Subject
-from experiments.executors import InProcess
-from experiments.paths import CONFIG_DIR
-from experiments.results import csv_text
+from rigidbench import estimators
+from rigidbench.experiments import config, runner
+from rigidbench.experiments.benchmarks import SCALE_CONFIG, Subject
+from rigidbench.experiments.executors import InProcess
+from rigidbench.experiments.paths import CONFIG_DIR
+from rigidbench.experiments.results import csv_text
 
 WORKERS = 2
 EXPERIMENT = config.load(CONFIG_DIR / "scale" / f"{SCALE_CONFIG}.toml")
@@ -107,7 +107,7 @@ def test_scale_on_local_dask_workers(benchmark):
     distributed = pytest.importorskip("distributed", reason="the scale benchmark on Dask needs the distributed extra")
     import cloudpickle  # a dependency of dask
 
-    from experiments.executors import dask_executor
+    from rigidbench.experiments.executors import dask_executor
 
     reference = _IN_PROCESS_TABLES or runner.tables(EXPERIMENT, NAMES)  # when run alone (-k)
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # so that workers need not import this test file

@@ -13,13 +13,14 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import pytest
+from copies import copy_packages
 from scipy.spatial.transform import Rotation
 
-import estimators
-from estimators import backend
-from estimators.geometry import apply, homogeneous, random_rotations
-from experiments import benchmarks
-from experiments.benchmarks import Subject
+from rigidbench import estimators
+from rigidbench.estimators import backend
+from rigidbench.estimators.geometry import apply, homogeneous, random_rotations
+from rigidbench.experiments import benchmarks
+from rigidbench.experiments.benchmarks import Subject
 
 BUILT_INS = list(benchmarks.BUILT_INS)
 SINGLE_SIZES = [3, 30, 1_000, 100_000, 1_000_000]
@@ -178,7 +179,7 @@ FIRST_CALL = """
 import time
 start = time.perf_counter()
 import numpy as np
-import estimators
+from rigidbench import estimators
 imported = time.perf_counter()
 estimators.get("dq").estimate(np.eye(3), np.eye(3) + 1.0)
 print(imported - start, time.perf_counter() - imported)
@@ -192,13 +193,17 @@ RIGIDBENCH_COMPILE_BASELINE=<commit>`)."""
 
 
 def _compile_seconds(cache: Path, code: Path | None = None) -> float:
-    """Wall time of `python -m estimators.compiled` into the empty `cache`, of this tree's code or of `code`."""
+    """Wall time of compiling every kernel into the empty `cache`: this tree's code, or the checkout `code`'s (laid out
+    as installed if it has the rigidbench namespace, else on the path as it is)."""
     environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(cache)}
-    if code is not None:
-        environment["PYTHONPATH"] = str(code)
+    module = "rigidbench.estimators.compiled"
+    if code is not None and (code / "rigidbench").is_dir():
+        environment["PYTHONPATH"] = str(copy_packages(cache.with_name(f"{cache.name}-code"), code).parent)
+    elif code is not None:
+        environment["PYTHONPATH"], module = str(code), "estimators.compiled"
     start = time.perf_counter()
-    output = subprocess.run([sys.executable, "-m", "estimators.compiled"], env=environment, capture_output=True,
-                            text=True, check=True, cwd=code or ROOT).stdout  # fmt: skip
+    output = subprocess.run([sys.executable, "-m", module], env=environment, capture_output=True, text=True,
+                            check=True, cwd=code or ROOT).stdout  # fmt: skip
     assert "compiled kernels ready" in output and "(compiled;" in output
     return time.perf_counter() - start
 

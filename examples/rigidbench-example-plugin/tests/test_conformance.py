@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from rigidbench_example_plugin import WeightedKabsch, horn_quaternion, moments_kernel
 
-import estimators
-from estimators.checks import parametrize_with_checks
-from estimators.geometry import random_rotations, rotation_error
+from rigidbench import estimators
+from rigidbench.estimators.checks import parametrize_with_checks
+from rigidbench.estimators.geometry import random_rotations, rotation_error
 
 NAMES = ["kabsch-example", "horn-example", "kabsch-numba-example"]
 

@@ -18,10 +18,10 @@ import warnings
 import numpy as np
 import pandas as pd
 
-import estimators
-from estimators import EstimatorError
-from estimators.conditioning import MAX_IMPRECISION
-from estimators.geometry import apply, cost, rotation_error_deg
+from rigidbench import estimators
+from rigidbench.estimators import EstimatorError
+from rigidbench.estimators.conditioning import MAX_IMPRECISION
+from rigidbench.estimators.geometry import apply, cost, rotation_error_deg
 
 from ... import scenes
 from ...config import Experiment

@@ -10,8 +10,8 @@ every other weight the first-order prediction is the sandwich covariance of that
 import numpy as np
 from scipy import stats
 
-import estimators
-from estimators.geometry import rotation_error_deg
+from rigidbench import estimators
+from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import scenes, trials
 from ...config import Experiment

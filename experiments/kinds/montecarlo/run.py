@@ -4,8 +4,8 @@ cell's spread over independent replications of the protocol, and the limits of t
 
 import numpy as np
 
-import estimators
-from estimators.geometry import rotation_error_deg
+from rigidbench import estimators
+from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import published, scenes
 from ...config import Experiment

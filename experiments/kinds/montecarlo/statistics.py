@@ -15,8 +15,8 @@ import numba
 import numpy as np
 from scipy import special, stats
 
-import estimators
-from estimators import dualquat
+from rigidbench import estimators
+from rigidbench.estimators import dualquat
 
 RESAMPLES = 1000
 """Bootstrap resamplings for the 95% intervals: the interval's ends move by about 1% of its width."""

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-import estimators
-from estimators import DegenerateInputError
+from rigidbench import estimators
+from rigidbench.estimators import DegenerateInputError
 
 from ...stats import median_interval
 from . import MEDIAN_INTERVALS, PREDICTED_STATISTICS

@@ -7,7 +7,7 @@ same draws, so differences between them are compared pairwise.
 
 import numpy as np
 
-from estimators.geometry import apply, rotation_error_deg
+from rigidbench.estimators.geometry import apply, rotation_error_deg
 
 from ... import scenes, trials
 from ...config import Experiment

@@ -12,7 +12,7 @@ The full Monte Carlo check moves the origin exactly: t' = t + R o for every esti
 import numpy as np
 from scipy import stats
 
-import estimators
+from rigidbench import estimators
 
 from ... import published, scenes
 from ...config import Experiment

@@ -8,8 +8,8 @@ import time
 
 import numpy as np
 
-from estimators import EstimatorError
-from estimators.geometry import apply, homogeneous, pose_errors, rotation_about
+from rigidbench.estimators import EstimatorError
+from rigidbench.estimators.geometry import apply, homogeneous, pose_errors, rotation_about
 
 from ... import datasets, frontends, scenes
 from ...config import Experiment

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-import estimators
+from rigidbench import estimators
 
 from ... import scenes
 from ...config import Experiment

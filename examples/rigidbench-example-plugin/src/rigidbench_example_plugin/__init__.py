@@ -130,7 +130,9 @@ class NumbaKabsch:
         try:
             import numba
         except ImportError as error:
-            from estimators import PluginUnavailableError  # rigidbench is there whenever it loads its plugins
+            from rigidbench.estimators import (
+                PluginUnavailableError,  # rigidbench is there whenever it loads its plugins
+            )
 
             raise PluginUnavailableError(
                 f"numba does not import ({error}); pip install 'rigidbench-example-plugin[fast]'"
