@@ -12,7 +12,7 @@ setup: $(STAMP)
 
 # Every dependency comes from requirements.lock at its exact version and hash (the environment the committed
 # results were made in); the project itself is installed on top, without resolving anything again.
-$(STAMP): pyproject.toml requirements.lock scripts/system-libs.sh
+$(STAMP): pyproject.toml setup.py requirements.lock scripts/system-libs.sh
 	bash scripts/system-libs.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --require-hashes -r requirements.lock
