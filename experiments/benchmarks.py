@@ -389,7 +389,7 @@ def slim(document: dict) -> dict:
 
 def write_report(json_path: Path, markdown_path: Path, summary_path: Path | None = None) -> list[Path]:
     """results/benchmarks.md from a pytest-benchmark run, and optionally its slimmed JSON to commit."""
-    from .resultset import check_writable_folder, write_atomically
+    from .atomic import check_writable_folder, write_atomically
 
     for path, option in ((markdown_path, "--out"), (summary_path, "--summary")):
         if path is not None:

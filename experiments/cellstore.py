@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from .atomic import OutputFolderError, check_writable_folder, read_regular_file
 from .config import Experiment
-from .resultset import OutputFolderError, check_writable_folder, read_regular_file
 
 STORE = ".rigidbench-cells"
 FORMAT = "rigidbench-cell-2"  # 2: with the paths that answered the cell's estimates ("usage")

@@ -340,9 +340,9 @@ EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experim
 def user_errors() -> tuple[type[BaseException], ...]:
     """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
     a bug in the code and keeps its traceback (exit 1)."""
-    from . import benchmarks, config, datasets, executors, results, resultset, scans
+    from . import atomic, benchmarks, config, datasets, executors, results, scans
 
-    return (UnknownEstimatorError, config.ConfigError, resultset.OutputFolderError, results.UncomparableError,
+    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, results.UncomparableError,
             executors.SchedulerUnreachableError, datasets.MissingDataError, datasets.DatasetError,
             scans.ScanFormatError, benchmarks.BenchmarkFileError, estimators.InvalidInputError,
             estimators.DegenerateInputError)  # fmt: skip

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .atomic import check_writable_folder, publish
 from .config import ConfigError, Experiment, all_configs
 from .figures import svg_text
 from .kinds import KINDS
@@ -19,7 +20,6 @@ from .markdown import table as markdown_table
 from .models import feeder
 from .paths import CONFIG_DIR
 from .results import recorded_experiments
-from .resultset import check_writable_folder, publish
 
 REPORT = "report.md"
 

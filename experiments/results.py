@@ -286,7 +286,7 @@ def provenance_name(experiment: Experiment) -> str:
 def result_set(
     experiment: Experiment, files: Mapping[str, str], out_dir: Path | None = None, usage: Usage | None = None
 ) -> dict[str, str]:
-    """An experiment's files (name -> text) with its provenance added: the unit `resultset.publish` writes (into
+    """An experiment's files (name -> text) with its provenance added: the unit `atomic.publish` writes (into
     `out_dir`, which the record's count of changed files leaves out)."""
     record = json.dumps(provenance(experiment, files, out_dir, usage), indent=2, sort_keys=True) + "\n"
     return {**files, provenance_name(experiment): record}

@@ -11,13 +11,13 @@ from tqdm import tqdm
 from rigidbench import estimators
 from rigidbench.estimators.registry import historical_names
 
+from .atomic import check_writable_folder, publish
 from .cellstore import CellStore, Usage, column_problem, round_trip
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
 from .executors import InProcess, OnDask
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 from .results import csv_text, provenance_name, published_by_this_code, result_set
-from .resultset import check_writable_folder, publish
 
 
 def estimator_names(experiment: Experiment) -> list[str]:

@@ -6,7 +6,7 @@ from rigidbench.estimators.geometry import apply, homogeneous, rotation_about
 
 from .config import Experiment
 from .models import Polyhedron, feeder
-from .sections import Motion, Scene
+from .shared_settings import Motion, Scene
 
 
 def true_motion(motion: Motion) -> np.ndarray:

@@ -54,7 +54,7 @@ def quantile(values: np.ndarray, q: float) -> float:
 def error_statistics(
     rotation: np.ndarray, translation: np.ndarray, outcomes: list[str]
 ) -> dict[str, float | int | str]:
-    """The accuracy tables' summary of one set of trials (sections.ERROR_STATISTICS); failed trials are NaN, and
+    """The accuracy tables' summary of one set of trials (shared_settings.ERROR_STATISTICS); failed trials are NaN, and
     `outcomes` (from `estimate_each`) says why."""
     return {
         "trials": len(rotation), "failed": int(np.isnan(rotation).sum()), "failures": failure_summary(outcomes),

@@ -1,6 +1,6 @@
 """A results folder is data, handed around (CI artifacts, a colleague's run): nothing in it runs when read, and no
 path in it makes rigidbench write, move or delete anything outside --out (experiments/cellstore.py,
-experiments/resultset.py; docs/design.md, Secs. 12 and 16)."""
+experiments/atomic.py; docs/design.md, Secs. 12 and 16)."""
 
 import dataclasses
 import hashlib
@@ -20,7 +20,7 @@ import pytest
 from copies import copy_packages
 
 from rigidbench.estimators.registry import REGISTRY
-from rigidbench.experiments import config, resultset, runner
+from rigidbench.experiments import atomic, config, runner
 from rigidbench.experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR
@@ -109,7 +109,7 @@ def _hostile(tmp_path: Path) -> Hostile:
         cell.write_bytes(pickle.dumps(Gadget(marker)))
         cell.with_suffix(".pkl").write_bytes(pickle.dumps(Gadget(marker)))
 
-    staging = out / f"{resultset.STAGING_PREFIX}{DEAD_PID}-aaaaaaaaaaaa"
+    staging = out / f"{atomic.STAGING_PREFIX}{DEAD_PID}-aaaaaaaaaaaa"
     (staging / "nested").mkdir(parents=True)
     (staging / "nested" / "owned").write_text("hostile\n")
     (out / "victim").write_text("hostile\n")  # what `../victim` in the staging folder names
@@ -117,13 +117,13 @@ def _hostile(tmp_path: Path) -> Hostile:
     (out / "nested").symlink_to(outside / "linked")  # `nested/owned` would land outside through it
     (staging / "evil.csv").symlink_to(outside / "secret.csv")
     names = ["../victim", str(outside / "abs-victim"), "nested/owned", "evil.csv", "bad\0name"]
-    (staging / resultset.MANIFEST).write_text(json.dumps({"files": names}))
+    (staging / atomic.MANIFEST).write_text(json.dumps({"files": names}))
 
     elsewhere = outside / "staging-target"
     elsewhere.mkdir()
     (elsewhere / "taken.csv").write_text("precious\n")
-    (elsewhere / resultset.MANIFEST).write_text(json.dumps({"files": ["taken.csv"]}))
-    (out / f"{resultset.STAGING_PREFIX}{DEAD_PID}-bbbbbbbbbbbb").symlink_to(elsewhere)
+    (elsewhere / atomic.MANIFEST).write_text(json.dumps({"files": ["taken.csv"]}))
+    (out / f"{atomic.STAGING_PREFIX}{DEAD_PID}-bbbbbbbbbbbb").symlink_to(elsewhere)
 
     (out / "table3.csv").symlink_to(outside / "secret.csv")
     return Hostile(out, outside, marker, experiment, path)
@@ -192,11 +192,11 @@ def test_clear_never_deletes_through_a_link(tmp_path):
 
 
 def _staging(folder: Path, names: list, files: dict[str, str]) -> Path:
-    staging = folder / f"{resultset.STAGING_PREFIX}{DEAD_PID}-cccccccccccc"
+    staging = folder / f"{atomic.STAGING_PREFIX}{DEAD_PID}-cccccccccccc"
     staging.mkdir(parents=True)
     for name, text in files.items():
         (staging / name).write_text(text)
-    (staging / resultset.MANIFEST).write_text(json.dumps({"files": names}))
+    (staging / atomic.MANIFEST).write_text(json.dumps({"files": names}))
     return staging
 
 
@@ -209,7 +209,7 @@ def test_recover_moves_only_plain_names_of_its_own_folder(name, tmp_path, capsys
     (staging / "sub").mkdir()
     (staging / "sub" / "victim").write_text("hostile\n")
     (out / "victim").write_text("hostile\n")
-    done = resultset.recover(out)
+    done = atomic.recover(out)
     assert done == [f"completed an interrupted publish of kept.csv in {out}"]
     assert (out / "kept.csv").read_text() == "new\n" and not staging.exists()
     assert (tmp_path / "victim").read_text() == "precious\n" and not (out / "sub" / "victim").exists()
@@ -224,10 +224,10 @@ def test_recover_ignores_links_and_never_follows_a_staging_link(tmp_path, capsys
     (staging / "link.csv").symlink_to(outside / "secret")
     elsewhere = outside / "staging"
     _staging(elsewhere, ["taken.csv"], {"taken.csv": "precious\n"})
-    linked = out / f"{resultset.STAGING_PREFIX}{DEAD_PID}-dddddddddddd"
+    linked = out / f"{atomic.STAGING_PREFIX}{DEAD_PID}-dddddddddddd"
     linked.symlink_to(next(elsewhere.iterdir()))
     before = _tree(outside, skip=out)
-    resultset.recover(out)
+    atomic.recover(out)
     err = capsys.readouterr().err
     assert f"ignored {staging / 'link.csv'}: not a regular file" in err
     assert f"ignored {linked}: not a staging folder" in err
@@ -239,8 +239,8 @@ def test_recover_ignores_links_and_never_follows_a_staging_link(tmp_path, capsys
 def test_a_malformed_manifest_discards_its_staging_folder(manifest, tmp_path, capsys):
     out = tmp_path / "out"
     staging = _staging(out, [], {"a.csv": "new\n"})
-    (staging / resultset.MANIFEST).write_bytes(manifest.encode("utf-8", "surrogateescape"))
-    assert resultset.recover(out) == [f"discarded an unfinished staging folder {staging.name} in {out}"]
+    (staging / atomic.MANIFEST).write_bytes(manifest.encode("utf-8", "surrogateescape"))
+    assert atomic.recover(out) == [f"discarded an unfinished staging folder {staging.name} in {out}"]
     assert not staging.exists() and not (out / "a.csv").exists()
     assert f"ignored the manifest of {staging}" in capsys.readouterr().err
 
@@ -249,8 +249,8 @@ def test_a_result_file_that_is_a_link_is_replaced_not_written_through(tmp_path):
     (tmp_path / "outside.csv").write_text("precious\n")
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "a.csv").symlink_to(tmp_path / "outside.csv")
-    resultset.publish(tmp_path / "out", {"a.csv": "new\n"})
-    resultset.write_atomically(tmp_path / "out" / "a.csv", "newer\n")
+    atomic.publish(tmp_path / "out", {"a.csv": "new\n"})
+    atomic.write_atomically(tmp_path / "out" / "a.csv", "newer\n")
     assert (tmp_path / "outside.csv").read_text() == "precious\n"
     assert (tmp_path / "out" / "a.csv").read_text() == "newer\n" and not (tmp_path / "out" / "a.csv").is_symlink()
 

@@ -25,7 +25,7 @@ from rigidbench.estimators.geometry import apply, cost, rotation_error_deg
 
 from ... import scenes
 from ...config import Experiment
-from ...published import PUBLISHED_DIR
+from ...paper_values import PUBLISHED_DIR
 
 OUTCOMES = ("correct", "optimal", "reflection", "wrong", "DegenerateInputError", "other error")
 

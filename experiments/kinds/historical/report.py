@@ -3,7 +3,7 @@ column's pattern, with each condition computed from the result file."""
 
 import pandas as pd
 
-from ... import published
+from ... import paper_values
 from ...config import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
@@ -17,7 +17,7 @@ table3.toml), so a ratio interval within it of 1 counts as containing 1."""
 
 def pattern(sd: pd.DataFrame, estimator: str, sizes: list[int]) -> dict[str, object]:
     """The published SVD column's three features, tested on one estimator's rows."""
-    paper = published.table3()
+    paper = paper_values.table3()
     svd, dq = (paper[paper.method == m].set_index("n_points") for m in ("SVD", "DQ"))
     rows = sd[sd.estimator == estimator].set_index("n_points").loc[sizes]
     equal_theta = bool(((rows.ratio_theta_deg_low <= 1 + SAME_RELATIVE)
@@ -36,7 +36,7 @@ def section(ctx, experiment: Experiment) -> str:
     settings = experiment.settings
     sd = ctx.csv(experiment.outputs["sd"].file)
     reference = settings.historical.reference
-    paper_sizes = set(published.table3().n_points)
+    paper_sizes = set(paper_values.table3().n_points)
     sizes = [n for n in settings.sizes if n in paper_sizes]
     names = [n for n in dict.fromkeys(sd.estimator) if n != reference]
     patterns = {name: pattern(sd, name, sizes) for name in names}
@@ -70,7 +70,7 @@ def section(ctx, experiment: Experiment) -> str:
 
 
 def _published_ratios(sizes: list[int]) -> str:
-    paper = published.table3()
+    paper = paper_values.table3()
     svd, dq = (paper[paper.method == m].set_index("n_points").loc[sizes] for m in ("SVD", "DQ"))
     ratio = (svd[["sd_x", "sd_y", "sd_z"]] / dq[["sd_x", "sd_y", "sd_z"]]).values
     return f"{ratio.min():.2f}-{ratio.max():.2f}"

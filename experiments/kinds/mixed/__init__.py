@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass, field
 
-from ...sections import ERROR_STATISTICS, Protocol
+from ...shared_settings import ERROR_STATISTICS, Protocol
 from .. import Kind
 from ..noise import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 

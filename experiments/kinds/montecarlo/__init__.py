@@ -3,7 +3,7 @@
 from dataclasses import dataclass
 from typing import Literal
 
-from ...sections import Protocol
+from ...shared_settings import Protocol
 from .. import Kind
 
 PARAMETERS = ("x", "y", "z", "theta_deg")

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import NullFormatter
 
-from ... import published
+from ... import paper_values
 from ...config import Experiment
 from ...figures import plt
 from ...markdown import number
@@ -113,7 +113,7 @@ def protocol_ranges(seeds: pd.DataFrame, readings: pd.DataFrame | None) -> tuple
     readings study's stated-reading rows when it ran, else the seed spread, whose replications are exactly
     replications of the stated protocol (a coarser but exact range). The readings study counts only when it
     covers every size of this experiment."""
-    paper = published.table3()
+    paper = paper_values.table3()
     if readings is not None and set(seeds.n_points) <= set(readings["N"]):
         stated = readings[(readings[list(STATED)] == pd.Series(STATED)).all(axis=1)]
         frame = stated.rename(columns={"N": "n_points"})[["n_points", "parameter", "method", "published", "low",
@@ -203,7 +203,7 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, s
 
 def _paper_layout(sd: pd.DataFrame, sizes: list[int]) -> pd.DataFrame:
     """Rows N; SVD x y z theta | DQ x y z theta, each cell published / regenerated."""
-    paper = published.table3()
+    paper = paper_values.table3()
     rows = []
     for n in sizes:
         row = [n]
@@ -304,7 +304,7 @@ def _same_answer(agreement: pd.DataFrame, experiment: Experiment) -> list[str]:
 
 def _translation_advantage(sd: pd.DataFrame, experiment: Experiment) -> list[str]:
     sizes = experiment.settings.sizes
-    paper = published.table3()
+    paper = paper_values.table3()
     pub = {m: paper[paper.method == m].set_index("n_points") for m in ("SVD", "DQ")}
     sizes = [n for n in sizes if n in pub["DQ"].index]
     ours = {name: sd[sd.estimator == name].set_index("n_points").loc[sizes] for name in ("arun-svd", "dq")}
@@ -411,7 +411,7 @@ def _count(count: int, noun: str) -> str:
 
 
 def _rotation(sd: pd.DataFrame, ranges: pd.DataFrame, shown: str, experiment: Experiment) -> list[str]:
-    paper = published.table3()
+    paper = paper_values.table3()
     pub = paper[paper.method == "DQ"].set_index("n_points")
     rows = sd[sd.estimator == shown].set_index("n_points")
     sizes = [n for n in experiment.settings.sizes if n in pub.index]
@@ -455,7 +455,7 @@ def figure(ctx, experiment: Experiment) -> plt.Figure:
     limits = ctx.csv(experiment.outputs["limits"].file)
     shown = REGENERATED if REGENERATED in set(sd.estimator) else sorted(sd.estimator)[0]
     rows = sd[sd.estimator == shown].sort_values("n_points")
-    paper = published.table3()
+    paper = paper_values.table3()
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.6))
     for ax, p in zip(axes, PARAMETERS, strict=True):
         n = rows.n_points.values

@@ -7,7 +7,7 @@ import numpy as np
 from rigidbench import estimators
 from rigidbench.estimators.geometry import rotation_error_deg
 
-from ... import published, scenes
+from ... import paper_values, scenes
 from ...config import Experiment
 from ...stats import holm
 from . import PARAMETERS
@@ -165,7 +165,7 @@ def limit_rows(experiment: Experiment) -> list[dict]:
     sigma, sets, draws = settings.noise.sigma, settings.trials.point_sets, settings.trials.noise_draws
     ddof = settings.aggregation.ddof
     extents = np.ptp(scenes.model_of(settings.scene).vertices, axis=0)
-    table = published.table3()
+    table = paper_values.table3()
     rows = []
     for n in settings.sizes:
         limits = {p: translation_limit(sigma, n) for p in "xyz"}

@@ -3,7 +3,7 @@
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ...sections import ERROR_STATISTICS, sizes_problems
+from ...shared_settings import ERROR_STATISTICS, sizes_problems
 from .. import Kind
 
 PREDICTED_STATISTICS = ("predicted_median_rotation_deg", "predicted_p95_rotation_deg", "predicted_median_translation",

@@ -10,7 +10,7 @@ published columns are placed in those distributions, cell by cell and as a whole
 
 from dataclasses import dataclass, field
 
-from ...sections import Protocol
+from ...shared_settings import Protocol
 from .. import Kind
 from ..montecarlo import Trials
 

@@ -14,7 +14,7 @@ from scipy import stats
 
 from rigidbench import estimators
 
-from ... import published, scenes
+from ... import paper_values, scenes
 from ...config import Experiment
 from ...stats import holm
 from ..montecarlo import PARAMETERS
@@ -214,7 +214,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     if which == "limits":
         return {"cells": [], "columns": [], "limits": limit_rows(experiment), "check": []}
     sampling = which
-    paper = published.table3().set_index(["method", "n_points"])
+    paper = paper_values.table3().set_index(["method", "n_points"])
     sizes = [n for n in experiment.settings.sizes if ("DQ", n) in paper.index]
     model = {n: first_order_aggregates(experiment, n, sampling) for n in sizes}
     exact = {n: exact_aggregates(experiment, n, sampling) for n in sizes}
@@ -330,7 +330,7 @@ def limit_rows(experiment: Experiment) -> list[dict]:
     settings = experiment.settings
     sigma, sets, draws = settings.noise.sigma, settings.trials.point_sets, settings.trials.noise_draws
     extents = np.ptp(scenes.model_of(settings.scene).vertices, axis=0)
-    table = published.table3()
+    table = paper_values.table3()
     distinct: dict[tuple[int, str, float], list[str]] = {}
     for row in table.itertuples():
         if row.n_points in settings.sizes:

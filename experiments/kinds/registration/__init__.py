@@ -3,7 +3,7 @@
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ...sections import Motion, Noise
+from ...shared_settings import Motion, Noise
 from .. import Kind
 
 OWN_KISS_ICP = "kiss-icp (own registration)"

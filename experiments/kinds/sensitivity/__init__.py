@@ -9,7 +9,7 @@ standard deviations (`estimators.covariance`) times the chi distribution of a sa
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ...sections import Protocol
+from ...shared_settings import Protocol
 from .. import Kind
 from ..montecarlo import Aggregation, Trials
 

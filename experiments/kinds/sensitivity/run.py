@@ -5,7 +5,7 @@ from itertools import permutations, product
 
 import numpy as np
 
-from ... import published, scenes
+from ... import paper_values, scenes
 from ...config import Experiment
 from ..montecarlo import PARAMETERS
 from ..montecarlo.statistics import CONFIDENCE, predicted_set_sd
@@ -110,7 +110,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     settings = experiment.settings
     group, _index = key
     name, vertices = variant(experiment, key)
-    paper = published.table3()
+    paper = paper_values.table3()
     column = paper[paper.method == settings.sensitivity.published_method].set_index("n_points")
     sizes = [n for n in settings.sizes if n in column.index]
     cell_index = cells(experiment, names).index(key)

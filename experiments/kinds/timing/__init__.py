@@ -3,7 +3,7 @@
 import dataclasses
 from dataclasses import dataclass, field
 
-from ...sections import Protocol
+from ...shared_settings import Protocol
 from .. import Kind
 
 MIN_BLOCKS = 6

@@ -27,7 +27,7 @@ import pandas as pd
 from ...config import Experiment
 from ...figures import plt
 from ...markdown import table as markdown_table
-from ...published import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
+from ...paper_values import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
 
 PER_SAMPLE_SHARE = 0.9
 """The slope is taken over the sizes where the per-sample part of the affine fit over all sizes (time = fixed + per

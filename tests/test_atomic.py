@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from rigidbench.experiments import cellstore, resultset, runner
+from rigidbench.experiments import atomic, cellstore, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, load
 from rigidbench.experiments.results import check_provenance
@@ -44,13 +44,13 @@ def _assert_whole(folder: Path) -> None:
 
 
 def test_publish_writes_and_replaces_the_whole_set(tmp_path):
-    resultset.publish(tmp_path, {"a.csv": "1\n", "b.csv": "2\n"})
-    resultset.publish(tmp_path, {"a.csv": "3\n", "b.csv": "4\n"})
+    atomic.publish(tmp_path, {"a.csv": "1\n", "b.csv": "2\n"})
+    atomic.publish(tmp_path, {"a.csv": "3\n", "b.csv": "4\n"})
     assert _files(tmp_path) == {"a.csv": "3\n", "b.csv": "4\n"}
 
 
 def test_a_failure_while_staging_keeps_the_old_set(tmp_path, monkeypatch):
-    resultset.publish(tmp_path, {"a.csv": "old\n", "b.csv": "old\n"})
+    atomic.publish(tmp_path, {"a.csv": "old\n", "b.csv": "old\n"})
     written = []
 
     def failing(path, text):
@@ -59,14 +59,14 @@ def test_a_failure_while_staging_keeps_the_old_set(tmp_path, monkeypatch):
         written.append(path)
         Path(path).write_text(text)
 
-    monkeypatch.setattr(resultset, "_fsync_write", failing)
+    monkeypatch.setattr(atomic, "_fsync_write", failing)
     with pytest.raises(KeyboardInterrupt):
-        resultset.publish(tmp_path, {"a.csv": "new\n", "b.csv": "new\n"})
+        atomic.publish(tmp_path, {"a.csv": "new\n", "b.csv": "new\n"})
     assert _files(tmp_path) == {"a.csv": "old\n", "b.csv": "old\n"}  # and no staging folder
 
 
 def test_an_interrupt_while_the_files_move_is_delivered_after_them(tmp_path, monkeypatch):
-    resultset.publish(tmp_path, {"a.csv": "old\n", "b.csv": "old\n"})
+    atomic.publish(tmp_path, {"a.csv": "old\n", "b.csv": "old\n"})
     replace = os.replace
 
     def interrupted(source, target):
@@ -74,22 +74,22 @@ def test_an_interrupt_while_the_files_move_is_delivered_after_them(tmp_path, mon
         if Path(target).parent == tmp_path:  # a file of the set has moved into place
             signal.raise_signal(signal.SIGINT)
 
-    monkeypatch.setattr(resultset.os, "replace", interrupted)
+    monkeypatch.setattr(atomic.os, "replace", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        resultset.publish(tmp_path, {"a.csv": "new\n", "b.csv": "new\n"})
+        atomic.publish(tmp_path, {"a.csv": "new\n", "b.csv": "new\n"})
     assert _files(tmp_path) == {"a.csv": "new\n", "b.csv": "new\n"}
 
 
 def test_atomic_write_keeps_the_old_file_when_interrupted(tmp_path, monkeypatch):
     path = tmp_path / "table.csv"
-    resultset.write_atomically(path, "good\n")
+    atomic.write_atomically(path, "good\n")
 
     def interrupted(*_):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(resultset.os, "replace", interrupted)
+    monkeypatch.setattr(atomic.os, "replace", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        resultset.write_atomically(path, "half")
+        atomic.write_atomically(path, "half")
     assert path.read_text() == "good\n"
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
 
@@ -140,9 +140,9 @@ def test_sigkill_while_publishing_is_detected_and_completed_by_the_next_publish(
     runner.run(_tiny_table3(seed=7), out)
     code = _killed_while_publishing(out, tmp_path / "publishing", signal.SIGKILL)
     assert code == -signal.SIGKILL
-    staging = [p for p in out.iterdir() if p.name.startswith(resultset.STAGING_PREFIX)]
-    assert len(staging) == 1 and (staging[0] / resultset.MANIFEST).is_file()
-    done = resultset.recover(out)
+    staging = [p for p in out.iterdir() if p.name.startswith(atomic.STAGING_PREFIX)]
+    assert len(staging) == 1 and (staging[0] / atomic.MANIFEST).is_file()
+    done = atomic.recover(out)
     assert done and "completed an interrupted publish" in done[0]
     _assert_whole(out)
 
