@@ -19,9 +19,9 @@ PACKAGE = Path(__file__).resolve().parent
 RECORD = PACKAGE / "compiled" / "agreement.json"
 
 REFERENCE_SOURCES = ("conditioning.py", "dualquat.py", "geometry.py", "linalg.py", "moments.py", "problem.py",
-                     "registry.py")  # fmt: skip
+                     "registry.py", "thresholds.py")  # fmt: skip
 """What every built-in's reference path computes with besides its own module: validation, the moments, the gate,
-the algebra and the registry's wrapper."""
+the algebra, the thresholds both paths share and the registry's wrapper."""
 
 METHOD_SOURCES = {
     "dq": "dq.py",

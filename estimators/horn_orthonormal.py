@@ -21,22 +21,12 @@ from .geometry import homogeneous
 from .linalg import polish_rotation
 from .moments import Moments
 from .registry import register
+from .thresholds import POLISH_STEPS, RANK_TWO_RATIO, RESOLVABLE_RATIO
 
 REFERENCE = (
     "B. K. P. Horn, H. M. Hilden, S. Negahdaripour, Closed-form solution of absolute orientation using "
     "orthonormal matrices, J. Opt. Soc. Am. A 5(7):1127-1135, 1988"
 )
-
-RANK_TWO_RATIO = 1e-4
-"""Below this l3 / l1 the third column of M S^-1 would point wrong by more than about 100 eps."""
-
-POLISH_STEPS = 2
-"""Newton converges quadratically from R's error of about eps l1 / l2 (at most 2e-6 above RESOLVABLE_RATIO):
-two steps reach the rounding floor."""
-
-RESOLVABLE_RATIO = 1e-10
-"""Below this l2 / l1 eigh of M^T M cannot resolve u2 to better than about 1e-6 rad (eps l1 / l2): the
-method itself cannot solve the problem, even where the data determine it, so it refuses."""
 
 
 @register(

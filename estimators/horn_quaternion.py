@@ -7,6 +7,7 @@ to the paper's scalar-last r.
 import numpy as np
 
 from . import dualquat
+from .dualquat import _N_BASIS
 from .geometry import homogeneous
 from .linalg import rotation_quaternion
 from .moments import Moments
@@ -16,25 +17,6 @@ REFERENCE = (
     "B. K. P. Horn, Closed-form solution of absolute orientation using unit quaternions, "
     "J. Opt. Soc. Am. A 4(4):629-642, 1987"
 )
-
-
-def horn_matrix(S: np.ndarray) -> np.ndarray:
-    """Horn's N (scalar first) from M's entries S_ab = sum x'_a y'_b (Sec. 4), for S of shape (..., 3, 3)."""
-    Sxx, Sxy, Sxz = S[..., 0, 0], S[..., 0, 1], S[..., 0, 2]
-    Syx, Syy, Syz = S[..., 1, 0], S[..., 1, 1], S[..., 1, 2]
-    Szx, Szy, Szz = S[..., 2, 0], S[..., 2, 1], S[..., 2, 2]
-    return np.stack(
-        [
-            np.stack([Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx], -1),
-            np.stack([Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz], -1),
-            np.stack([Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy], -1),
-            np.stack([Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz], -1),
-        ],
-        -2,
-    )
-
-
-_N_BASIS = horn_matrix(np.eye(9).reshape(3, 3, 3, 3))  # N for S = e_a e_b^T, indexed [a, b]
 
 
 @register(

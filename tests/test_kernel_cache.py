@@ -116,11 +116,11 @@ def test_a_broken_cache_is_rebuilt_never_loaded(built, tmp_path, damage):
     assert kernel_cache.complete(_kernels_folder(copy))
 
 
-def test_the_cache_key_reads_a_methods_constants_not_its_code(monkeypatch):
-    from rigidbench.estimators import horn_orthonormal
+def test_the_cache_key_reads_the_shared_thresholds_not_a_methods_code():
     from rigidbench.estimators.compiled import cache as kernel_cache
 
-    assert "horn_orthonormal.py" not in {path.name for path in kernel_cache.SOURCES}
-    before = kernel_cache.fingerprint()
-    monkeypatch.setattr(horn_orthonormal, "POLISH_STEPS", horn_orthonormal.POLISH_STEPS + 1)
-    assert kernel_cache.fingerprint() != before
+    # The numbers both paths use live in a leaf module that the key hashes whole; a method's module is the
+    # reference (`estimators.agreement`), and an edit to its code changes no kernel.
+    read = {path.name for path in kernel_cache.SOURCES}
+    assert "thresholds.py" in read and "dualquat.py" in read
+    assert not read & {"horn_orthonormal.py", "horn_quaternion.py", "registry.py", "estimator.py"}

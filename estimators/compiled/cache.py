@@ -16,7 +16,6 @@ then compile nothing more (`seal`), so nothing is ever written into a published 
 
 import contextlib
 import hashlib
-import importlib
 import json
 import os
 import shutil
@@ -27,19 +26,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numba
-import numpy as np
 
 PACKAGE = Path(__file__).resolve().parent
-_READ_FROM = ("conditioning", "dualquat", "linalg", "moments", "problem")
+_READ_FROM = ("conditioning", "dualquat", "linalg", "moments", "problem", "thresholds")
 SOURCES = (*sorted(PACKAGE.glob("*.py")), *(PACKAGE.parent / f"{name}.py" for name in _READ_FROM))
 """The files the kernels compile code or constants from, whole."""
 
-CONSTANTS = {
-    "horn_orthonormal": ("POLISH_STEPS", "RANK_TWO_RATIO", "RESOLVABLE_RATIO"),
-    "horn_quaternion": ("_N_BASIS",),
-}
-"""Constants the kernels read from a method's module, keyed by value: an edit to the method's own code changes no
-kernel (its module is the reference, `estimators.agreement`)."""
 MANIFEST = "MANIFEST.json"
 
 
@@ -53,10 +45,6 @@ def fingerprint() -> str:
     for path in SOURCES:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
-    for module, names in CONSTANTS.items():
-        values = vars(importlib.import_module(f"..{module}", __package__))
-        for name in names:
-            digest.update(f"{module}.{name}\0{np.asarray(values[name]).tobytes().hex()}\0".encode())
     return digest.hexdigest()[:16]
 
 

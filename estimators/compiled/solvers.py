@@ -10,9 +10,8 @@ Small matrices are filled entry by entry: in compiled code an array temporary co
 import numpy as np
 from numba import njit
 
-from ..dualquat import _PRODUCT_BASIS
-from ..horn_orthonormal import POLISH_STEPS, RANK_TWO_RATIO, RESOLVABLE_RATIO
-from ..horn_quaternion import _N_BASIS
+from ..dualquat import _N_BASIS, _PRODUCT_BASIS
+from ..thresholds import POLISH_STEPS, RANK_TWO_RATIO, RESOLVABLE_RATIO
 from . import gate, small, sums
 
 RESOLVABLE_MARGIN = 1.001
