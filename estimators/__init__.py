@@ -19,10 +19,12 @@ from .errors import (
     IllConditionedWarning,
     InvalidInputError,
     PluginUnavailableError,
+    UnknownEstimatorError,
 )
+from .estimator import Estimator
 from .moments import Moments
 from .problem import Problem, validate
-from .registry import ENTRY_POINT_GROUP, Estimator, get, names, register, unavailable
+from .registry import ENTRY_POINT_GROUP, get, names, register, unavailable
 from .uncertainty import covariance, pose_standard_deviations
 
 __all__ = [
@@ -37,6 +39,7 @@ __all__ = [
     "Moments",
     "PluginUnavailableError",
     "Problem",
+    "UnknownEstimatorError",
     "covariance",
     "get",
     "names",

@@ -19,9 +19,9 @@ PACKAGE = Path(__file__).resolve().parent
 RECORD = PACKAGE / "compiled" / "agreement.json"
 
 REFERENCE_SOURCES = ("conditioning.py", "dualquat.py", "geometry.py", "linalg.py", "moments.py", "problem.py",
-                     "registry.py", "thresholds.py")  # fmt: skip
+                     "estimator.py", "registry.py", "thresholds.py")  # fmt: skip
 """What every built-in's reference path computes with besides its own module: validation, the moments, the gate,
-the algebra, the thresholds both paths share and the registry's wrapper."""
+the algebra, the thresholds both paths share, the wrapper and the registry that builds it."""
 
 METHOD_SOURCES = {
     "dq": "dq.py",
@@ -30,7 +30,7 @@ METHOD_SOURCES = {
     "arun-svd": "arun_svd.py",
     "horn-orthonormal": "horn_orthonormal.py",
 }
-"""Each compiled method's own module (`backend.COMPILED_METHODS`)."""
+"""Each compiled method's own module (`compiled.METHODS`)."""
 
 
 NOT_COMPUTED_FROM = ("cache.py", "__main__.py")

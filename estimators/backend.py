@@ -12,24 +12,29 @@ errors (tests/test_compiled.py); the compiled path hands every problem it does n
 answered how many problems, per estimator. Plugins are unaffected: they run their own code. numba is imported on
 first use, so `from rigidbench import estimators` stays light; where numba is missing the default falls back to numpy
 with a warning, and an explicit request for the compiled backend is an error.
+
+The choice is a context variable: `use` and `select` change the backend of the calling thread (or asyncio task)
+only, so threads that run estimators side by side each keep their own.
 """
 
 import contextlib
+import functools
 import os
 import warnings
 from collections.abc import Iterator
-from types import ModuleType
-from typing import Literal
+from contextvars import ContextVar
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
 
 from . import agreement
 from .errors import KernelNotCheckedWarning
 
+if TYPE_CHECKING:
+    from .compiled.entry import Kernels
+
 Backend = Literal["compiled", "numpy"]
 BACKENDS: tuple[Backend, ...] = ("compiled", "numpy")
 ENVIRONMENT_VARIABLE = "RIGIDBENCH_BACKEND"
-
-COMPILED_METHODS = ("dq", "horn-quaternion", "faugeras-hebert", "arun-svd", "horn-orthonormal")
-"""The built-ins with a compiled solve (`estimators.compiled.solvers`), by their kernel index."""
 
 
 def _checked(name: str, source: str) -> Backend:
@@ -38,33 +43,42 @@ def _checked(name: str, source: str) -> Backend:
     return name  # type: ignore[return-value]
 
 
+@dataclass(frozen=True)
+class _Choice:
+    name: Backend
+    explicit: bool  # asked for (environment, `select`, `use`): then 'compiled' without numba is an error
+
+
 _requested = os.environ.get(ENVIRONMENT_VARIABLE)
-_selected: Backend = _checked(_requested, ENVIRONMENT_VARIABLE) if _requested else "compiled"
-_explicit = bool(_requested)
-_kernels: ModuleType | None = None
+_chosen: ContextVar[_Choice] = ContextVar(
+    "rigidbench_backend",
+    default=_Choice(_checked(_requested, ENVIRONMENT_VARIABLE), True) if _requested else _Choice("compiled", False),
+)
 
 
 def current() -> Backend:
-    """The backend the built-in estimators run now."""
-    return _selected
+    """The backend the built-in estimators run now, in this thread (numpy where numba is missing and the compiled
+    one was not asked for)."""
+    choice = _chosen.get()
+    if choice.name == "compiled" and not choice.explicit and _numba_missing():
+        return "numpy"
+    return choice.name
 
 
 def select(name: Backend) -> None:
-    """Make `name` the backend from now on (an explicit choice: 'compiled' without numba is an error)."""
-    global _selected, _explicit
-    _selected, _explicit = _checked(name, "backend.select"), True
+    """Make `name` the backend of this thread from now on (an explicit choice: 'compiled' without numba is an
+    error)."""
+    _chosen.set(_Choice(_checked(name, "backend.select"), True))
 
 
 @contextlib.contextmanager
 def use(name: Backend) -> Iterator[None]:
-    """Run the built-in estimators on `name` inside the block, then go back to the previous backend."""
-    global _selected, _explicit
-    previous = _selected, _explicit
-    _selected, _explicit = _checked(name, "backend.use"), True
+    """Run the built-in estimators on `name` inside the block, in this thread, then go back to the previous backend."""
+    token = _chosen.set(_Choice(_checked(name, "backend.use"), True))
     try:
         yield
     finally:
-        _selected, _explicit = previous
+        _chosen.reset(token)
 
 
 Path = Literal["compiled", "deferred", "reference", "own"]
@@ -94,10 +108,10 @@ def count(estimator: str, path: Path, problems: int) -> None:
         per_path[path] = per_path.get(path, 0) + problems
 
 
-def kernels_for(method: str) -> ModuleType | None:
+def kernels_for(method: str) -> "Kernels | None":
     """`kernels()` for the compiled method `method`, or None while its kernel is not checked against its sources
     (warning once per method and process, naming the files that changed; the kernels are then not even loaded)."""
-    if _selected != "compiled":
+    if current() != "compiled":
         return None
     changed = agreement.changed_sources(method)
     if not changed:
@@ -115,30 +129,35 @@ def kernels_for(method: str) -> ModuleType | None:
     return None
 
 
-def kernels() -> ModuleType | None:
-    """`estimators.compiled` when the compiled backend is selected (imported on first use), else None."""
-    if _selected != "compiled":
-        return None
-    return _kernels if _kernels is not None else _load_kernels()
+def kernels() -> "Kernels | None":
+    """The compiled kernels when the compiled backend is selected (loaded on first use), else None."""
+    return _loaded() if current() == "compiled" else None
 
 
-def _load_kernels() -> ModuleType | None:
-    global _kernels, _selected
+@functools.cache
+def _loaded() -> "Kernels":
     try:
-        from . import compiled
+        from .compiled import entry
+    except ImportError as error:  # the compiled backend was asked for (else `current` says numpy)
+        raise ImportError(
+            f"the compiled backend needs numba ({error}); install it (pip install numba) or select the numpy "
+            f"backend ({ENVIRONMENT_VARIABLE}=numpy)"
+        ) from error
+    return entry.load()
+
+
+@functools.cache
+def _numba_missing() -> str:
+    """Why the compiled path cannot be imported in this process ('' when it can); warns the first time it cannot.
+    Asked only where the compiled backend is the default, not a request."""
+    try:
+        from .compiled import entry  # noqa: F401  (imports numba)
     except ImportError as error:
-        if _explicit:
-            raise ImportError(
-                f"the compiled backend needs numba ({error}); install it (pip install numba) or select the numpy "
-                f"backend ({ENVIRONMENT_VARIABLE}=numpy)"
-            ) from error
         warnings.warn(
             f"rigidbench: numba is not available ({error}); the built-in estimators run on the numpy path, which is "
             f"correct but slower. Install numba for the compiled one.",
             RuntimeWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
-        _selected = "numpy"
-        return None
-    _kernels = compiled
-    return compiled
+        return str(error)
+    return ""

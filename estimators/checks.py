@@ -28,8 +28,9 @@ from .errors import (
     InvalidInputError,
     PluginUnavailableError,
 )
+from .estimator import Estimator
 from .geometry import apply, cost, random_rotations, rotation_error
-from .registry import Estimator, as_estimator, get, unavailable
+from .registry import as_estimator, get, unavailable
 
 Check = Callable[[Estimator], None]
 

@@ -34,6 +34,14 @@ class EstimatorShapeError(EstimatorContractError):
     """An estimator returned something that is not one 4x4 array per problem: every call will fail alike."""
 
 
+class UnknownEstimatorError(KeyError):
+    """No estimator is registered under the name asked for; the message lists the known ones and suggests the
+    closest. A KeyError, as callers of `get` have always caught."""
+
+    def __str__(self) -> str:  # the message itself, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
 class PluginUnavailableError(ImportError):
     """Raised by a plugin whose library is not installed: the registry skips it without a warning."""
 

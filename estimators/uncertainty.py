@@ -34,8 +34,8 @@ import numpy as np
 
 from . import dualquat
 from .errors import DegenerateInputError, InvalidInputError, batch_location
+from .estimator import ROTATION_TOLERANCE
 from .problem import validate
-from .registry import ROTATION_TOLERANCE
 
 INFORMATION_GAP = 1e-10
 """The rotation is unobservable (collinear points and no directions, for example) when the smallest eigenvalue of

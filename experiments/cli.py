@@ -10,6 +10,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from rigidbench import estimators
+from rigidbench.estimators import UnknownEstimatorError
 from rigidbench.estimators.checks import run_checks
 from rigidbench.estimators.registry import historical_names
 
@@ -31,17 +32,9 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-class UnknownEstimatorError(KeyError):
-    """A name given on the command line that no estimator is registered as (a KeyError, as the registry's)."""
-
-
 def _known(names: Sequence[str]) -> None:
-    variants = historical_names()
     for name in names:
-        if name not in estimators.names() + variants:
-            historical = f" (historical variants: {', '.join(variants)})" if variants else ""
-            raise UnknownEstimatorError(f"no estimator named {name!r}; available: {', '.join(estimators.names())}"
-                                        + historical)  # fmt: skip
+        estimators.get(name)  # an unknown name: UnknownEstimatorError, naming the known ones and the closest
 
 
 def _check(args: argparse.Namespace) -> int:

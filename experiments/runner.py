@@ -153,10 +153,10 @@ def run(
 def _say_which_kernels_are_unchecked(names: list[str]) -> None:
     """Warn here, in the process the user watches, for each built-in whose kernel is not checked against today's
     sources (the cells may run elsewhere, or silence warnings): it runs on its numpy path (`estimators.agreement`)."""
-    from rigidbench.estimators import backend
+    from rigidbench.estimators import backend, compiled
 
     for name in names:
-        if name in backend.COMPILED_METHODS:
+        if name in compiled.METHODS:
             backend.kernels_for(name)
 
 

@@ -11,11 +11,13 @@ import pytest
 from rounding import rotation_bound, rotation_condition
 
 from rigidbench import estimators
-from rigidbench.estimators import DegenerateInputError, InvalidInputError, backend, compiled
-from rigidbench.estimators.compiled import cache, driver, sums
+from rigidbench.estimators import DegenerateInputError, InvalidInputError, backend
+from rigidbench.estimators.compiled import METHODS, cache, entry, sums
+from rigidbench.estimators.compiled.outcome import Status
 from rigidbench.estimators.geometry import apply, homogeneous, random_rotations, rotation_about, rotation_error
 
-METHODS = backend.COMPILED_METHODS
+kernels = entry.load()
+driver = kernels.driver
 
 
 def _directions(rng, R, count):
@@ -66,7 +68,7 @@ CASES = [
 
 
 def _arguments(inputs: dict) -> list:
-    """The inputs in the order of `compiled.estimate`."""
+    """The inputs in the order of `Kernels.estimate`."""
     order = (
         "model_points",
         "measured_points",
@@ -95,8 +97,9 @@ def _agree(T, reference, inputs):
 @pytest.mark.parametrize("name", METHODS)
 def test_the_kernel_answers_and_agrees_with_the_numpy_path(rng, name, kind):
     inputs = _case(rng, kind)
-    T = compiled.estimate(METHODS.index(name), *_arguments(inputs))
-    assert isinstance(T, np.ndarray), "the compiled path left a well-conditioned problem to the numpy path"
+    outcome = kernels.estimate(METHODS.index(name), *_arguments(inputs))
+    assert outcome.status is Status.SOLVED, "the compiled path left a well-conditioned problem to the numpy path"
+    T = outcome.T
     with backend.use("numpy"):
         reference = estimators.get(name).estimate(**inputs)
     assert T.shape == reference.shape
@@ -128,12 +131,12 @@ def test_other_inputs_are_validated_then_solved_by_the_kernel(rng, name, form):
         model.flags.writeable = False
     elif form == "big-endian":
         measured = measured.astype(">f8")
-    compiled.warm()
     signatures = _signatures()
-    assert compiled.estimate(METHODS.index(name), model, measured, None, None, weights, None) is None
+    assert kernels.estimate(METHODS.index(name), model, measured, None, None, weights, None).status is Status.NOT_TAKEN
     problem = estimators.validate(model, measured, point_weights=weights)
-    T = compiled.estimate_problem(METHODS.index(name), problem)
-    assert isinstance(T, np.ndarray)
+    outcome = kernels.estimate_problem(METHODS.index(name), problem)
+    assert outcome.status is Status.SOLVED
+    T = outcome.T
     with backend.use("numpy"):
         reference = estimators.get(name).estimate(model, measured, point_weights=weights)
     _agree(T, reference, {"model_points": problem.model_points, "measured_points": problem.measured_points})
@@ -141,7 +144,7 @@ def test_other_inputs_are_validated_then_solved_by_the_kernel(rng, name, form):
 
 
 def _signatures() -> list:
-    return [list(kernel.signatures) for kernel in compiled._ENTRY_POINTS]
+    return [list(kernel.signatures) for kernel in kernels.entry_points]
 
 
 def _bad_inputs(rng) -> dict[str, dict]:
@@ -228,7 +231,7 @@ def test_bad_input_gets_the_same_error_or_answer_on_both_paths(rng, name, on_deg
             reference = _outcome(name, inputs, on_degenerate)
         assert compiled_outcome[0] == reference[0], case
         if reference[0] == "answer":
-            if compiled.estimate(METHODS.index(name), *_arguments(inputs)) is compiled.DEFERRED:  # the reference
+            if kernels.estimate(METHODS.index(name), *_arguments(inputs)).status is Status.DEFERRED:  # the reference
                 np.testing.assert_array_equal(compiled_outcome[1], reference[1], err_msg=case)
             else:
                 _agree(compiled_outcome[1], reference[1], inputs)
@@ -256,7 +259,8 @@ def test_extreme_scales_take_the_reference_path_exactly(rng, scale):
     model = rng.uniform(-1, 1, (20, 3)) * scale
     measured = model @ rotation_about([1, 0, 1], 1.0).T
     for name in METHODS:
-        assert compiled.estimate(METHODS.index(name), model, measured, None, None, None, None) is compiled.DEFERRED
+        outcome = kernels.estimate(METHODS.index(name), model, measured, None, None, None, None)
+        assert outcome.status is Status.DEFERRED
         with backend.use("numpy"):
             reference = estimators.get(name).estimate(model, measured)
         np.testing.assert_array_equal(estimators.get(name).estimate(model, measured), reference)
@@ -267,10 +271,10 @@ def test_threads_do_not_change_a_single_bit(rng):
     model = rng.uniform(-1, 1, (2 * driver.PARALLEL_PROBLEMS, 30, 3))
     measured = model @ np.swapaxes(random_rotations(rng, (len(model),)), -1, -2) + 5.0
     empty = (
-        compiled._NO_BATCH_WEIGHTS,
-        compiled._NO_BATCH_DIRECTIONS,
-        compiled._NO_BATCH_DIRECTIONS,
-        compiled._NO_BATCH_WEIGHTS,
+        entry._NO_BATCH_WEIGHTS,
+        entry._NO_BATCH_DIRECTIONS,
+        entry._NO_BATCH_DIRECTIONS,
+        entry._NO_BATCH_WEIGHTS,
     )
     serial, threaded = np.empty((len(model), 4, 4)), np.empty((len(model), 4, 4))
     solved = np.empty(len(model), np.bool_)
@@ -302,8 +306,8 @@ def test_a_batch_the_kernel_answers_in_part_is_completed_by_the_numpy_path(rng):
     model[[5, 60]] *= 1e-200  # outside the kernel's range: left to the numpy path
     measured = model @ np.swapaxes(random_rotations(rng, (100,)), -1, -2) + 1e-3 * model
     for name in METHODS:
-        outcome = compiled.estimate(METHODS.index(name), model, measured, None, None, None, None)
-        assert isinstance(outcome, compiled.Partial)
+        outcome = kernels.estimate(METHODS.index(name), model, measured, None, None, None, None)
+        assert outcome.status is Status.PARTIAL
         left = list(outcome.deferred)
         assert set(left) == {5, 60}
         with warnings.catch_warnings():
@@ -328,11 +332,11 @@ def test_small_spectral_gaps_are_solved_by_the_kernel_not_deferred(rng, kind):
     measured = model @ np.swapaxes(random_rotations(rng, (count,)), -1, -2) + 1e-3 * rng.standard_normal(model.shape)
     # horn-orthonormal refuses nearly collinear data on both paths (M^T M squares the condition number).
     for name in METHODS if kind == "three points" else [m for m in METHODS if m != "horn-orthonormal"]:
-        outcome = compiled.estimate(METHODS.index(name), model, measured, None, None, None, None)
-        T = outcome if isinstance(outcome, np.ndarray) else outcome.T
+        outcome = kernels.estimate(METHODS.index(name), model, measured, None, None, None, None)
+        assert outcome.status in (Status.SOLVED, Status.PARTIAL)
+        T = outcome.T
         solved = np.ones(count, bool)
-        if not isinstance(outcome, np.ndarray):
-            solved[outcome.deferred] = False
+        solved[outcome.deferred] = False
         assert solved.sum() >= 0.99 * count, f"{name}: {count - solved.sum()} of {count} left to the numpy path"
         with backend.use("numpy"):
             reference = estimators.get(name).estimate(model, measured)
@@ -356,7 +360,7 @@ def test_backend_selection():
     with backend.use("numpy"):
         assert backend.current() == "numpy" and backend.kernels() is None
         with backend.use("compiled"):
-            assert backend.kernels() is compiled
+            assert backend.kernels() is kernels
         assert backend.current() == "numpy"
     with pytest.raises(ValueError, match="unknown backend 'fast'"):
         backend.select("fast")
@@ -402,8 +406,8 @@ def _partly_deferred(rng, shape: tuple[int, ...], odd: dict, directions: bool = 
 
 
 def _deferred(name: str, inputs: dict) -> list:
-    outcome = compiled.estimate(METHODS.index(name), *_arguments(inputs))
-    assert isinstance(outcome, compiled.Partial), "not a partly deferred batch"
+    outcome = kernels.estimate(METHODS.index(name), *_arguments(inputs))
+    assert outcome.status is Status.PARTIAL, "not a partly deferred batch"
     return [tuple(int(i) for i in np.unravel_index(k, outcome.batch_shape)) for k in outcome.deferred]
 
 

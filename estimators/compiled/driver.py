@@ -19,7 +19,7 @@ PARALLEL_PROBLEMS = 64
 
 @njit
 def _solve(method, m, H, T) -> bool:
-    """The solve of `backend.COMPILED_METHODS[method]`."""
+    """The solve of `compiled.METHODS[method]`."""
     if method == 0:
         return solvers.dq(m, H, T)
     if method == 1:
