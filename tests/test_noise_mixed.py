@@ -13,9 +13,9 @@ from rigidbench import estimators
 from rigidbench.experiments import runner
 from rigidbench.experiments.config import CONFIG_DIR, Experiment, load
 from rigidbench.experiments.figures import svg_text
+from rigidbench.experiments.first_order import PREDICTED_STATISTICS, prediction
 from rigidbench.experiments.kinds.mixed import report as mixed_report
 from rigidbench.experiments.kinds.mixed.run import _paired_row, wilcoxon_p
-from rigidbench.experiments.kinds.noise import PREDICTED_STATISTICS, prediction
 from rigidbench.experiments.kinds.noise.run import run_cell
 from rigidbench.experiments.report import Context
 

@@ -8,7 +8,10 @@ import pytest
 from rigidbench import estimators
 from rigidbench.experiments import scenes
 from rigidbench.experiments.config import CONFIG_DIR, load
-from rigidbench.experiments.kinds.montecarlo import run, statistics
+from rigidbench.experiments.kinds.montecarlo import run
+from rigidbench.experiments.table3 import draws as table3_draws
+from rigidbench.experiments.table3 import prediction, statistics
+from rigidbench.experiments.table3.protocol import PARAMETERS
 
 REPLICATIONS = 1000
 COVERAGE_STREAM = 90  # (seed, N, 90, r): apart from every stream the kind itself draws from
@@ -20,12 +23,12 @@ def _replicated_set_sds(experiment, n: int) -> tuple[np.ndarray, np.ndarray]:
     first-order sds."""
     out, first_order = [], []
     for start in range(0, REPLICATIONS, run.SPREAD_CHUNK):
-        draws = [run.protocol_draws(experiment, n, COVERAGE_STREAM, r)
+        draws = [table3_draws.protocol_draws(experiment, n, COVERAGE_STREAM, r)
                  for r in range(start, min(start + run.SPREAD_CHUNK, REPLICATIONS))]  # fmt: skip
         model_points, measured = np.stack([d[0] for d in draws]), np.stack([d[1] for d in draws])
         parameters = statistics.estimated_parameters(estimators.get("dq").estimate(model_points[:, :, None], measured))
         out.append(statistics.set_sd(parameters, experiment.settings.aggregation.ddof))
-        first_order.append(statistics.predicted_set_sd(model_points, draws[0][2], experiment.settings.noise.sigma))
+        first_order.append(prediction.predicted_set_sd(model_points, draws[0][2], experiment.settings.noise.sigma))
     return np.concatenate(out), np.concatenate(first_order)
 
 
@@ -35,7 +38,7 @@ def test_the_table3_interval_covers_the_expected_aggregate(n):
     experiment = load(CONFIG_DIR / "table3.toml")
     set_sds, first_order = _replicated_set_sds(experiment, n)
     settings = experiment.settings
-    population = statistics.population_set_sd(scenes.rng_for(experiment, n, run.POPULATION_STREAM),
+    population = prediction.population_set_sd(scenes.rng_for(experiment, n, run.POPULATION_STREAM),
                                               scenes.model_of(settings.scene).vertices, n,
                                               scenes.true_motion(settings.motion), settings.noise.sigma)  # fmt: skip
     # The target: the aggregate's expectation, the grand mean of the replications (each weighs 1/1000 in it, and
@@ -49,4 +52,4 @@ def test_the_table3_interval_covers_the_expected_aggregate(n):
         covered += (low <= target) & (target <= high)
     coverage = covered / REPLICATIONS
     band = BINOMIAL_SES * np.sqrt(statistics.CONFIDENCE * (1 - statistics.CONFIDENCE) / REPLICATIONS)
-    assert (np.abs(coverage - statistics.CONFIDENCE) <= band).all(), dict(zip(run.PARAMETERS, coverage, strict=True))
+    assert (np.abs(coverage - statistics.CONFIDENCE) <= band).all(), dict(zip(PARAMETERS, coverage, strict=True))

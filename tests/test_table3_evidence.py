@@ -13,11 +13,14 @@ from rigidbench.estimators.geometry import homogeneous, rotation_about
 from rigidbench.experiments import runner
 from rigidbench.experiments.config import CONFIG_DIR, load
 from rigidbench.experiments.kinds.historical import report as historical_report
-from rigidbench.experiments.kinds.montecarlo import PARAMETERS, statistics
 from rigidbench.experiments.kinds.montecarlo import report as table3_report
 from rigidbench.experiments.kinds.montecarlo import run as table3_run
 from rigidbench.experiments.kinds.sensitivity import report as sensitivity_report
 from rigidbench.experiments.stats import holm
+from rigidbench.experiments.table3 import draws as table3_draws
+from rigidbench.experiments.table3 import limits as table3_limits
+from rigidbench.experiments.table3 import prediction, statistics
+from rigidbench.experiments.table3.protocol import PARAMETERS
 
 SIGMA, EXTENTS, AXIS = 0.5, (322.0, 84.0, 151.0), (3.0, 4.0, 6.0)
 T_TRUE = homogeneous(rotation_about(AXIS, np.radians(36.0)), np.array([7.0, 8.0, 13.0]))
@@ -34,23 +37,23 @@ def test_the_aggregate_distribution_matches_simulation(value):
     rng = np.random.default_rng(7)
     trials = 200_000
     simulated = np.sqrt(rng.chisquare(19, (trials, 25)) / 19).mean(axis=1)
-    p = statistics.probability_mean_sd_at_most(value, 1.0, sets=25, draws=20)
+    p = table3_limits.probability_mean_sd_at_most(value, 1.0, sets=25, draws=20)
     assert abs((simulated <= value).mean() - p) <= _binomial_band(p, trials)
 
 
 def test_the_aggregate_distribution_scales_with_the_sd_and_reaches_the_tails():
-    p = statistics.probability_mean_sd_at_most(0.133, 0.158, sets=25, draws=20)
-    assert p == statistics.probability_mean_sd_at_most(0.133 / 0.158, 1.0, sets=25, draws=20)
+    p = table3_limits.probability_mean_sd_at_most(0.133, 0.158, sets=25, draws=20)
+    assert p == table3_limits.probability_mean_sd_at_most(0.133 / 0.158, 1.0, sets=25, draws=20)
     assert 0 < p < 1e-4  # deep in the tail, where 200,000 simulations would see nothing
-    assert statistics.probability_mean_sd_at_most(0.0, 1.0, 25, 20) == 0.0
-    assert statistics.probability_mean_sd_at_most(3.0, 1.0, 25, 20) == pytest.approx(1.0, abs=1e-12)
+    assert table3_limits.probability_mean_sd_at_most(0.0, 1.0, 25, 20) == 0.0
+    assert table3_limits.probability_mean_sd_at_most(3.0, 1.0, 25, 20) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_c4_is_the_mean_of_the_sample_sd():
     rng = np.random.default_rng(3)
     draws = rng.standard_normal((200_000, 20))
     sd = draws.std(axis=1, ddof=1)
-    assert abs(sd.mean() - statistics.c4(20)) <= 6 * sd.std() / np.sqrt(len(sd))
+    assert abs(sd.mean() - prediction.c4(20)) <= 6 * sd.std() / np.sqrt(len(sd))
 
 
 @pytest.mark.parametrize(
@@ -63,7 +66,7 @@ def test_c4_is_the_mean_of_the_sample_sd():
     ],
 )
 def test_smallest_enclosing_circle(points, radius):
-    assert statistics._enclosing_radius(np.array(points, dtype=float)) == pytest.approx(radius, rel=1e-12)
+    assert table3_limits._enclosing_radius(np.array(points, dtype=float)) == pytest.approx(radius, rel=1e-12)
 
 
 def test_the_translation_limit_is_reached_at_the_centroid_and_only_there():
@@ -77,7 +80,7 @@ def test_the_translation_limit_is_reached_at_the_centroid_and_only_there():
         elsewhere = estimators.pose_standard_deviations(
             estimators.covariance(points, T_TRUE, point_sigma=SIGMA), T_TRUE
         )
-        limit = statistics.translation_limit(SIGMA, n)
+        limit = table3_limits.translation_limit(SIGMA, n)
         assert np.allclose(at_centroid[:3], limit, rtol=1e-12)
         assert (elsewhere[:3] > limit).all()
 
@@ -88,7 +91,7 @@ def test_no_point_set_in_the_box_beats_the_rotation_limit():
     rng = np.random.default_rng(5)
     corners = np.array(list(itertools.product([0, 1], repeat=3)), dtype=float)
     for n in (5, 10, 30):
-        limit = statistics.rotation_limit_deg(SIGMA, n, EXTENTS, AXIS)
+        limit = table3_limits.rotation_limit_deg(SIGMA, n, EXTENTS, AXIS)
         closest = np.inf
         for order in itertools.permutations(EXTENTS):
             random_sets = rng.uniform(0, order, (500, n, 3))
@@ -111,7 +114,7 @@ def test_the_set_bootstrap_interval_covers_the_expected_aggregate():
     rng = np.random.default_rng(2)
     sets, draws, replications = 10, 10, 200
     set_sd = rng.uniform(0.5, 2.0, (sets, 1, 4))
-    expected = statistics.expected_mean_of_set_sd(set_sd[:, 0], draws, ddof=1)
+    expected = prediction.expected_mean_of_set_sd(set_sd[:, 0], draws, ddof=1)
     covered = np.zeros(4, dtype=int)
     for _ in range(replications):
         values = statistics.set_sd(set_sd * rng.standard_normal((sets, draws, 4)), 1)
@@ -136,7 +139,7 @@ def test_the_conditional_distribution_matches_simulation(value):
     trials = 200_000
     simulated = (set_sd * np.sqrt(rng.chisquare(19, (trials, 25)) / 19)).mean(axis=1)
     scaled = value * float(np.median(simulated))
-    p, low, high = statistics.conditional_p_and_range(np.array([scaled]), set_sd, draws=20, ddof=1)
+    p, low, high = prediction.conditional_p_and_range(np.array([scaled]), set_sd, draws=20, ddof=1)
     tail = min((simulated <= scaled).mean(), (simulated >= scaled).mean())
     assert abs(p[0] - 2 * tail) <= 2 * _binomial_band(tail, trials)
     assert np.quantile(simulated, 0.025) == pytest.approx(low, rel=2e-3)
@@ -198,13 +201,13 @@ def _rescaled(experiment, sd: pd.DataFrame, scale: float) -> pd.DataFrame:
     settings = experiment.settings
     out = sd.copy()
     for n in settings.sizes:
-        model_points, _, T_true = table3_run.protocol_draws(experiment, n)
-        sigma_k = statistics.predicted_set_sd(model_points, T_true, settings.noise.sigma)
+        model_points, _, T_true = table3_draws.protocol_draws(experiment, n)
+        sigma_k = prediction.predicted_set_sd(model_points, T_true, settings.noise.sigma)
         rows = out.n_points == n
         for i, p in enumerate(PARAMETERS):
             values = out.loc[rows, f"sd_{p}"].to_numpy() * scale
             out.loc[rows, f"sd_{p}"] = values
-            out.loc[rows, f"first_order_p_{p}"] = statistics.conditional_p_and_range(
+            out.loc[rows, f"first_order_p_{p}"] = prediction.conditional_p_and_range(
                 values, sigma_k[:, i], settings.trials.noise_draws, settings.aggregation.ddof
             )[0]
     return out
@@ -255,8 +258,8 @@ def test_the_seed_spread_is_apart_from_the_config_seed(table3_tables):
     for row in seeds.itertuples():
         assert row.value == dq.loc[row.n_points, f"sd_{row.parameter}"]  # the config seed's own value
         assert row.low < row.mean < row.high and row.sd > 0
-    first = table3_run.protocol_draws(experiment, 10, table3_run.SEED_SPREAD_STREAM, 0)[1]
-    assert not np.array_equal(first, table3_run.protocol_draws(experiment, 10)[1])
+    first = table3_draws.protocol_draws(experiment, 10, table3_run.SEED_SPREAD_STREAM, 0)[1]
+    assert not np.array_equal(first, table3_draws.protocol_draws(experiment, 10)[1])
 
 
 def test_the_report_tables_follow_the_paper(table3_tables):

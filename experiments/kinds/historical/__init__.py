@@ -3,9 +3,9 @@ Table 3 protocol beside a correct solve, to ask which, if any, gives the paper's
 
 from dataclasses import dataclass, field
 
+from ...table3.protocol import PARAMETERS
+from ...table3.protocol import Settings as Table3Settings
 from .. import Kind
-from ..montecarlo import PARAMETERS
-from ..montecarlo import Settings as TableThreeSettings
 
 
 @dataclass(frozen=True)
@@ -17,7 +17,7 @@ class HistoricalStudy:
 
 
 @dataclass(frozen=True)
-class Settings(TableThreeSettings):
+class Settings(Table3Settings):
     """The Table 3 protocol's keys (the same draws for the same seed) and the reference estimator."""
 
     historical: HistoricalStudy = field(default_factory=HistoricalStudy)

@@ -7,8 +7,8 @@ from ... import paper_values
 from ...config import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
-from ..montecarlo import PARAMETERS
-from ..montecarlo.report import LABELS
+from ...table3.protocol import PARAMETERS
+from ...table3.wording import LABELS
 
 SAME_RELATIVE = 1e-9
 """Two aggregates of the same draws equal to this relative are the same (exact solves agree to ~1e-13,

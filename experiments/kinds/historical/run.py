@@ -4,10 +4,9 @@ with its interval and its ratio to the reference's on paired resamplings."""
 import numpy as np
 
 from ...config import Experiment
-from ...trials import estimate_each, failure_summary
-from ..montecarlo import PARAMETERS
-from ..montecarlo.run import bootstrap_rng, protocol_draws
-from ..montecarlo.statistics import (
+from ...table3.draws import bootstrap_rng, protocol_draws
+from ...table3.protocol import PARAMETERS
+from ...table3.statistics import (
     estimated_parameters,
     mean_and_se,
     mean_of_set_sd_of_valid,
@@ -16,6 +15,7 @@ from ..montecarlo.statistics import (
     set_sd,
     studentized_interval,
 )
+from ...trials import estimate_each, failure_summary
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:

@@ -2,9 +2,9 @@
 
 from dataclasses import dataclass, field
 
+from ...first_order import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 from ...shared_settings import ERROR_STATISTICS, Protocol
 from .. import Kind
-from ..noise import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 
 
 @dataclass(frozen=True)

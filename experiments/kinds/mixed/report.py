@@ -12,10 +12,10 @@ import pandas as pd
 
 from ...config import Experiment
 from ...figures import plt
+from ...first_order.verdicts import CHANCE, departing, within
 from ...markdown import g
 from ...markdown import table as markdown_table
 from ...stats import SAME_TO_ROUNDING_DEG
-from ..noise.report import CHANCE, departing, within
 from . import MixedStudy
 
 JOINT, SEPARATE = "dq", "faugeras-hebert"

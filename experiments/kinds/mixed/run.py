@@ -15,14 +15,12 @@ from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import scenes, trials
 from ...config import Experiment
+from ...first_order import prediction
 from ...stats import SAME_TO_ROUNDING_DEG, paired_difference
-from ..noise import prediction
 from . import MixedStudy
 
 JOINT, SEPARATE = "dq", "faugeras-hebert"
 SAME_COST = "same cost, another solver"
-PREDICTION_STREAM = 1
-"""Appended to a cell's stream for the prediction's draws, so that they leave the measurement's draws as they were."""
 
 
 def _directions(rng: np.random.Generator, count: int, draws: int) -> np.ndarray:
@@ -93,7 +91,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     directions = _directions(rng, m, study.trials)
     measured_directions = scenes.measure_directions(rng, T_true, directions, study.direction_sigma)
     # One set of draws for every prediction of the cell, so that they differ by the covariance only.
-    normals = prediction.normals(scenes.rng_for(experiment, n, m, PREDICTION_STREAM), study.trials,
+    normals = prediction.normals(scenes.rng_for(experiment, n, m, prediction.PREDICTION_STREAM), study.trials,
                                  study.prediction_draws)  # fmt: skip
     sigmas = {"point_sigma": settings.noise.sigma, "direction_sigma": study.direction_sigma}
     cell = {"n_points": n, "n_directions": m}

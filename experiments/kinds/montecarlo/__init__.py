@@ -1,38 +1,10 @@
 """The `monte-carlo` kind: the Table 3 protocol, point sets x noise draws per size, the sd of each parameter."""
 
 from dataclasses import dataclass
-from typing import Literal
 
-from ...shared_settings import Protocol
+from ...table3.protocol import PARAMETERS
+from ...table3.protocol import Settings as Table3Settings
 from .. import Kind
-
-PARAMETERS = ("x", "y", "z", "theta_deg")
-"""The four estimated parameters of Table 3, in the order of every array and column."""
-
-
-@dataclass(frozen=True)
-class Trials:
-    point_sets: int = 25
-    noise_draws: int = 20
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = []
-        if self.point_sets < 1:
-            out.append(("point_sets", "at least 1 point set"))
-        if self.noise_draws < 2:
-            out.append(("noise_draws", "at least 2 noise draws (a standard deviation needs two)"))
-        return out
-
-
-@dataclass(frozen=True)
-class Aggregation:
-    # The standard deviation over the noise draws of one point set, then the mean over the point sets.
-    method: Literal["mean-of-set-sd"] = "mean-of-set-sd"
-    ddof: int = 1  # sample standard deviation
-    pooled: bool = True  # also the standard deviation over all trials, as extra columns
-
-    def problems(self) -> list[tuple[str, str]]:
-        return [("ddof", "0 or 1")] if self.ddof not in (0, 1) else []
 
 
 @dataclass(frozen=True)
@@ -46,20 +18,10 @@ class SeedSpread:
 
 
 @dataclass(frozen=True)
-class Settings(Protocol):
-    """The config keys of a monte-carlo experiment beside the common ones."""
+class Settings(Table3Settings):
+    """The config keys of a monte-carlo experiment beside the common ones: the protocol's and the seed spread."""
 
-    trials: Trials = Trials()
-    aggregation: Aggregation = Aggregation()
     seed_spread: SeedSpread = SeedSpread()
-
-    def problems(self) -> list[tuple[str, str]]:
-        out = super().problems()
-        if self.scene.features != "points":
-            out.append(("scene", "features = 'points' (monte-carlo experiments use points only)"))
-        if self.trials.point_sets < 2:
-            out.append(("trials", "at least 2 point sets (the intervals resample the sets)"))
-        return out
 
 
 KIND = Kind(

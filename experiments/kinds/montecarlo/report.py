@@ -12,13 +12,12 @@ from ...markdown import number
 from ...markdown import table as markdown_table
 from ...models import feeder
 from ...stats import SAME_TO_ROUNDING_DEG, holm
-from . import PARAMETERS
+from ...table3.protocol import PARAMETERS
+from ...table3.wording import LABELS, NOT_ATTAINABLE
 
-LABELS = {"x": "x", "y": "y", "z": "z", "theta_deg": "theta (deg)"}
-NOT_ATTAINABLE = 1e-3
-"""A published value the stated aggregation reaches with probability below this, even with every point set at
-the limit of the protocol, is called not attainable; below UNLIKELY, unlikely."""
 UNLIKELY = 0.05
+"""A published value the stated aggregation reaches with probability below this (and at least NOT_ATTAINABLE),
+even with every point set at the limit of the protocol, is called unlikely."""
 FIRST_ORDER_ALPHA = 0.05
 """The whole table departs from the first-order prediction when a cell's Holm-adjusted p falls below this."""
 REGENERATED = "dq"  # the estimator whose column stands for all the exact ones (they agree to rounding)

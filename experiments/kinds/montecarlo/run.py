@@ -9,26 +9,19 @@ from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import paper_values, scenes
 from ...config import Experiment
-from ...stats import holm
-from . import PARAMETERS
-from .statistics import (
-    AGGREGATIONS,
+from ...table3.draws import bootstrap_rng, protocol_draws
+from ...table3.limits import probability_mean_sd_at_most, protocol_limits, with_holm
+from ...table3.prediction import (
     conditional_p_and_range,
-    estimated_parameters,
-    expected_aggregate_interval,
     expected_mean_of_set_sd,
     expected_sample_sd,
     population_set_sd,
     predicted_set_sd,
-    probability_mean_sd_at_most,
-    resampled_sets,
-    rotation_limit_deg,
-    set_sd,
-    translation_limit,
 )
+from ...table3.protocol import PARAMETERS
+from ...table3.statistics import AGGREGATIONS, estimated_parameters, expected_aggregate_interval, resampled_sets, set_sd
 
 AGREEMENT_REFERENCE = "arun-svd"
-BOOTSTRAP_STREAM = 1  # the bootstrap's generator: (seed, N, 1), apart from the draws' (seed, N)
 POPULATION_STREAM = 4  # the sets whose first-order sds stand for all possible sets: (seed, N, 4)
 SEED_SPREAD_STREAM = 3  # replication r: (seed, N, 3, r), apart from the aggregation study's (seed, N, 2, r)
 SPREAD_CHUNK = 50  # replications estimated at once: at N = 30, 50 x 500 problems hold 18 MB of points
@@ -36,21 +29,6 @@ LIMITS = ("limits",)
 """The cell of the protocol's limits: every size at once, so their P values are adjusted as one family."""
 SHARED = "SVD and DQ"
 """The method of a published value both columns give (the paper prints one theta for both)."""
-
-
-def protocol_draws(experiment: Experiment, n: int, *stream: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(model points (sets, n, 3), measured points (sets, draws, n, 3), true transform) of one size: the same
-    draws for every experiment that follows the protocol with this seed (and stream)."""
-    settings = experiment.settings
-    T_true = scenes.true_motion(settings.motion)
-    rng = scenes.rng_for(experiment, n, *stream)
-    model_points = scenes.vertex_sets(rng, scenes.model_of(settings.scene), n, settings.trials.point_sets)
-    measured = scenes.measure_points(rng, T_true, model_points, settings.noise.sigma, settings.trials.noise_draws)
-    return model_points, measured, T_true
-
-
-def bootstrap_rng(experiment: Experiment, n: int) -> np.random.Generator:
-    return scenes.rng_for(experiment, n, BOOTSTRAP_STREAM)
 
 
 def aggregate(parameters: np.ndarray, ddof: int) -> dict[str, float]:
@@ -162,14 +140,11 @@ def limit_rows(experiment: Experiment) -> list[dict]:
     origin allow under the protocol (first order), the probability that the stated aggregation falls as low as
     the published value even there, and that probability Holm-adjusted over every row (every size at once)."""
     settings = experiment.settings
-    sigma, sets, draws = settings.noise.sigma, settings.trials.point_sets, settings.trials.noise_draws
-    ddof = settings.aggregation.ddof
-    extents = np.ptp(scenes.model_of(settings.scene).vertices, axis=0)
+    sets, draws, ddof = settings.trials.point_sets, settings.trials.noise_draws, settings.aggregation.ddof
     table = paper_values.table3()
     rows = []
     for n in settings.sizes:
-        limits = {p: translation_limit(sigma, n) for p in "xyz"}
-        limits["theta_deg"] = rotation_limit_deg(sigma, n, extents, settings.motion.axis)
+        limits = protocol_limits(settings, n)
         cells = table[table.n_points == n].set_index("method")
         for p in PARAMETERS:
             values = {method: float(cells.loc[method, f"sd_{p}"]) for method in ("SVD", "DQ") if method in cells.index}
@@ -180,6 +155,4 @@ def limit_rows(experiment: Experiment) -> list[dict]:
                     "expected_at_limit": float(expected_sample_sd(limits[p], draws, ddof)),
                     "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws, ddof),
                 })  # fmt: skip
-    for row, adjusted in zip(rows, holm([r["probability_at_most"] for r in rows]), strict=True):
-        row["probability_holm"] = float(adjusted)
-    return rows
+    return with_holm(rows)

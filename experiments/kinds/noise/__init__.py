@@ -3,17 +3,9 @@
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ...first_order import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 from ...shared_settings import ERROR_STATISTICS, sizes_problems
 from .. import Kind
-
-PREDICTED_STATISTICS = ("predicted_median_rotation_deg", "predicted_p95_rotation_deg", "predicted_median_translation",
-                        "predicted_p95_translation")  # fmt: skip
-"""The first-order prediction of ERROR_STATISTICS' medians and 95th percentiles (`prediction.prediction_statistics`),
-for the same trials; the mixed kind writes them too."""
-
-MEDIAN_INTERVALS = ("median_rotation_low_deg", "median_rotation_high_deg", "median_translation_low",
-                    "median_translation_high")  # fmt: skip
-"""The distribution-free interval of each measured median (`prediction.median_intervals`)."""
 
 
 @dataclass(frozen=True)

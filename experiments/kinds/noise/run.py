@@ -11,11 +11,8 @@ from rigidbench.estimators.geometry import apply, rotation_error_deg
 
 from ... import scenes, trials
 from ...config import Experiment
+from ...first_order import prediction
 from ...stats import SAME_TO_ROUNDING_DEG, paired_difference
-from . import prediction
-
-PREDICTION_STREAM = 1
-"""Appended to a cell's stream for the prediction's draws, so that they leave the measurement's draws as they were."""
 
 
 def noise_multipliers(kind: str, anisotropy: tuple[float, float, float]) -> np.ndarray:
@@ -39,7 +36,7 @@ def _predicted_errors(
     """First-order (rotation, translation / size) errors of each trial's own problem, for every estimator that
     minimises the cost of points; noise 0 has a zero covariance and predicts errors of exactly 0."""
     covariances = prediction.trial_covariances(model, T_true, point_sigma=sigma)
-    rng = scenes.rng_for(experiment, *stream, PREDICTION_STREAM)
+    rng = scenes.rng_for(experiment, *stream, prediction.PREDICTION_STREAM)
     rotation, translation = prediction.predicted_errors(
         covariances, prediction.normals(rng, len(model), experiment.settings.noise_study.prediction_draws)
     )

@@ -11,8 +11,8 @@ published columns are placed in those distributions, cell by cell and as a whole
 from dataclasses import dataclass, field
 
 from ...shared_settings import Protocol
+from ...table3.protocol import Trials
 from .. import Kind
-from ..montecarlo import Trials
 
 AGGREGATIONS = ("mean_sd_ddof1", "mean_sd_ddof0", "median_sd", "single_set", "pooled", "rms_sd")
 """How a size's sets x draws estimates become one sd per parameter; `mean_sd_ddof1` is the suite's Table 3."""

@@ -7,7 +7,7 @@ import pandas as pd
 from ...config import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
-from ..montecarlo.report import LABELS, NOT_ATTAINABLE
+from ...table3.wording import LABELS, NOT_ATTAINABLE
 from . import AGGREGATIONS, METHODS, ORIGINS, SAMPLINGS, STATED
 
 ALPHA = 0.05

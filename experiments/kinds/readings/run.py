@@ -16,20 +16,16 @@ from rigidbench import estimators
 
 from ... import paper_values, scenes
 from ...config import Experiment
-from ...stats import holm
-from ..montecarlo import PARAMETERS
-from ..montecarlo.statistics import (
-    CONFIDENCE,
-    estimated_parameters,
-    probability_mean_sd_at_most,
-    rotation_limit_deg,
-    translation_limit,
-)
+from ...table3.draws import distinct_vertex_sets
+from ...table3.features import theta_fall
+from ...table3.limits import probability_mean_sd_at_most, protocol_limits, with_holm
+from ...table3.origins import box_origins
+from ...table3.protocol import PARAMETERS
+from ...table3.statistics import CONFIDENCE, estimated_parameters
 from . import AGGREGATIONS, METHODS, ORIGINS, SAMPLINGS
 
 MODEL_STREAM, EXACT_STREAM = 5, 6  # generators (seed, 5 or 6, sampling, N), apart from every other experiment's
 CHUNK_REPLICATIONS = 2000  # first-order replications simulated at once (about 100 MB)
-SCALING_SIZES = (10, 30)  # theta's fall from N = 10 to 30, a feature of the published column
 ALPHA = 1 - CONFIDENCE
 
 
@@ -40,19 +36,15 @@ def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
 
 def origins(vertices: np.ndarray) -> dict[str, np.ndarray]:
     """Each origin of `ORIGINS` in the stand-in's coordinates (whose origin is its lowest box corner)."""
-    low, high = vertices.min(axis=0), vertices.max(axis=0)
-    out = {"corner": low, "centroid": vertices.mean(axis=0), "box_centre": (low + high) / 2}
-    for name in ORIGINS[3:]:
-        axes = name.removeprefix("corner_")
-        out[name] = np.where([a in axes for a in "xyz"], high, low)
-    return {name: out[name] for name in ORIGINS}
+    at = box_origins(vertices)
+    return {name: at[name] for name in ORIGINS}
 
 
 def draw_sets(rng: np.random.Generator, vertices: np.ndarray, n: int, count: int, sampling: str) -> np.ndarray:
     """(count, n, 3): sets of n vertices, distinct or drawn with replacement. A set that does not fix the rotation
     (its points on one line) is drawn again, as an experimenter would; distinct vertices of the stand-in never are."""
     if sampling == "without":
-        return vertices[np.argsort(rng.random((count, len(vertices))), axis=1)[:, :n]]
+        return distinct_vertex_sets(rng, vertices, n, count)
     sets = vertices[rng.integers(0, len(vertices), (count, n))]
     while (bad := np.flatnonzero(~_fixes_rotation(sets))).size:
         sets[bad] = vertices[rng.integers(0, len(vertices), (len(bad), n))]
@@ -297,19 +289,8 @@ def column_statistics(rows: list[dict], values: dict[int, np.ndarray], experimen
 
 
 def _theta_ratio(rows: list[dict], values: dict[int, np.ndarray]) -> dict:
-    small, large = SCALING_SIZES
-    theta = PARAMETERS.index("theta_deg")
-    published_value = {r["N"]: r["published"] for r in rows if r["parameter"] == "theta_deg"}
-    if not {small, large} <= set(values):
-        nan = float("nan")
-        return {"theta_ratio_published": nan, "theta_ratio_median": nan, "theta_ratio_low": nan,
-                "theta_ratio_high": nan, "theta_ratio_reproduced": False}  # fmt: skip
-    ratio = values[small][:, theta] / values[large][:, theta]  # independent replications of the two sizes
-    observed = published_value[small] / published_value[large]
-    low, median, high = np.quantile(ratio, [ALPHA / 2, 0.5, 1 - ALPHA / 2])
-    return {"theta_ratio_published": float(observed), "theta_ratio_median": float(median),
-            "theta_ratio_low": float(low), "theta_ratio_high": float(high),
-            "theta_ratio_reproduced": bool(low <= observed <= high)}  # fmt: skip
+    published = {r["N"]: r["published"] for r in rows if r["parameter"] == "theta_deg"}
+    return {f"theta_ratio_{what}": v for what, v in theta_fall(values, published).items()}
 
 
 def check_statistics(exact: np.ndarray, model: np.ndarray) -> dict:
@@ -328,28 +309,25 @@ def limit_rows(experiment: Experiment) -> list[dict]:
     the aggregate falls to it even with every point set at the protocol's limit (any geometry, origin and
     sampling), raw and Holm-adjusted over the distinct values."""
     settings = experiment.settings
-    sigma, sets, draws = settings.noise.sigma, settings.trials.point_sets, settings.trials.noise_draws
-    extents = np.ptp(scenes.model_of(settings.scene).vertices, axis=0)
+    sets, draws = settings.trials.point_sets, settings.trials.noise_draws
     table = paper_values.table3()
     distinct: dict[tuple[int, str, float], list[str]] = {}
     for row in table.itertuples():
         if row.n_points in settings.sizes:
             for p in PARAMETERS:
                 distinct.setdefault((row.n_points, p, float(getattr(row, f"sd_{p}"))), []).append(row.method)
+    limits = {n: protocol_limits(settings, n) for n, _, _ in distinct}
     rows = []
     for aggregation in AGGREGATIONS:
         part = []
         for (n, p, value), methods in distinct.items():
-            limit = (rotation_limit_deg(sigma, n, extents, settings.motion.axis) if p == "theta_deg"
-                     else translation_limit(sigma, n))  # fmt: skip
+            limit = limits[n][p]
             part.append({
                 "aggregation": aggregation, "methods": " and ".join(methods), "N": n, "parameter": p,
                 "published": value, "limit": limit,
                 "probability_at_most": probability_at_most(aggregation, value / limit, sets, draws),
             })  # fmt: skip
-        for row, adjusted in zip(part, holm([r["probability_at_most"] for r in part]), strict=True):
-            row["probability_holm"] = float(adjusted)
-        rows += part
+        rows += with_holm(part)
     return rows
 
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from ...shared_settings import Protocol
+from ...table3.protocol import Aggregation, Trials
 from .. import Kind
-from ..montecarlo import Aggregation, Trials
 
 
 @dataclass(frozen=True)

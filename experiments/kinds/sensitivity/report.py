@@ -6,8 +6,8 @@ import pandas as pd
 from ...config import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
-from ..montecarlo.report import LABELS
-from ..montecarlo.statistics import CONFIDENCE
+from ...table3.statistics import CONFIDENCE
+from ...table3.wording import LABELS
 
 GROUPED = ("random", "surface")  # many shapes each: one row per group, with ranges
 

@@ -7,11 +7,14 @@ import numpy as np
 
 from ... import paper_values, scenes
 from ...config import Experiment
-from ..montecarlo import PARAMETERS
-from ..montecarlo.statistics import CONFIDENCE, predicted_set_sd
+from ...table3.draws import distinct_vertex_sets
+from ...table3.features import SCALING_SIZES, theta_fall
+from ...table3.origins import box_origins
+from ...table3.prediction import predicted_set_sd
+from ...table3.protocol import PARAMETERS
+from ...table3.statistics import CONFIDENCE
 
 SHAPE_STREAM, SIMULATION_STREAM = 3, 4  # generators (seed, 3, group, i) and (seed, 4, cell, N)
-SCALING_SIZES = (10, 30)  # theta's fall from N = 10 to 30, a feature of the published column
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
@@ -32,10 +35,10 @@ def _stand_in(experiment: Experiment) -> np.ndarray:
 def _origins(vertices: np.ndarray) -> list[tuple[str, np.ndarray]]:
     """Other model origins than the stand-in's corner (0, 0, 0): the box's other corners, the box centre and the
     vertices' centroid."""
-    low, high = vertices.min(axis=0), vertices.max(axis=0)
-    corners = [np.where(np.array(pick), high, low) for pick in product([False, True], repeat=3)][1:]
+    at = box_origins(vertices)
+    corners = [c for name, c in at.items() if name.startswith("corner_")]
     out = [(f"origin at corner ({', '.join(f'{v:g}' for v in c)})", c) for c in corners]
-    return [*out, ("origin at the box centre", (low + high) / 2), ("origin at the centroid", vertices.mean(axis=0))]
+    return [*out, ("origin at the box centre", at["box_centre"]), ("origin at the centroid", at["centroid"])]
 
 
 def _side_orders() -> list[tuple[int, int, int]]:
@@ -91,9 +94,9 @@ def simulated_aggregates(experiment: Experiment, vertices: np.ndarray, n: int, r
     settings = experiment.settings
     sets, draws = settings.trials.point_sets, settings.trials.noise_draws
     replications = settings.sensitivity.replications
-    chosen = np.argsort(rng.random((replications * sets, len(vertices))), axis=1)[:, :n]
+    chosen = distinct_vertex_sets(rng, vertices, n, replications * sets)
     T_true = scenes.true_motion(settings.motion)
-    sd = predicted_set_sd(vertices[chosen], T_true, settings.noise.sigma).reshape(replications, sets, 4)
+    sd = predicted_set_sd(chosen, T_true, settings.noise.sigma).reshape(replications, sets, 4)
     spread = np.sqrt(rng.chisquare(draws - 1, sd.shape) / (draws - settings.aggregation.ddof))
     return (sd * spread).mean(axis=1)
 
@@ -138,15 +141,16 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
 
 
 def _scaling(aggregates: dict[int, np.ndarray], column) -> dict:
+    """theta's fall (`theta_fall`), with the ratio of the expected aggregates beside its range."""
+    fall = theta_fall(aggregates, dict(column["sd_theta_deg"]))
     small, large = SCALING_SIZES
-    if not {small, large} <= set(aggregates):
-        nan = float("nan")
-        return {"theta_ratio": nan, "theta_ratio_low": nan, "theta_ratio_high": nan,
-                "published_theta_ratio": nan, "scaling_reproduced": False}  # fmt: skip
-    ratio = aggregates[small][:, 3] / aggregates[large][:, 3]  # independent replications of the two sizes
-    alpha = 1 - CONFIDENCE
-    low, high = float(np.quantile(ratio, alpha / 2)), float(np.quantile(ratio, 1 - alpha / 2))
-    observed = float(column.loc[small, "sd_theta_deg"] / column.loc[large, "sd_theta_deg"])
-    return {"theta_ratio": float(aggregates[small][:, 3].mean() / aggregates[large][:, 3].mean()),
-            "theta_ratio_low": low, "theta_ratio_high": high, "published_theta_ratio": observed,
-            "scaling_reproduced": bool(low <= observed <= high)}  # fmt: skip
+    theta = PARAMETERS.index("theta_deg")
+    present = {small, large} <= set(aggregates)
+    ratio = aggregates[small][:, theta].mean() / aggregates[large][:, theta].mean() if present else np.nan
+    return {
+        "theta_ratio": float(ratio),
+        "theta_ratio_low": fall["low"],
+        "theta_ratio_high": fall["high"],
+        "published_theta_ratio": fall["published"],
+        "scaling_reproduced": fall["reproduced"],
+    }

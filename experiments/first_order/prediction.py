@@ -1,5 +1,5 @@
 """The first-order prediction of a cell's errors, from the covariance of each trial's own problem, and the measured
-medians' intervals it is compared with. Used by the noise sweep and the mixed study.
+medians' intervals it is compared with.
 
 The covariance (`estimators.covariance`, docs/design.md Sec. 15) gives each trial's error as a Gaussian to first
 order; the cell's predicted error distribution is the mixture over its trials, each trial equally weighted as in
@@ -16,9 +16,11 @@ import numpy as np
 from rigidbench import estimators
 from rigidbench.estimators import DegenerateInputError
 
-from ...stats import median_interval
+from ..stats import median_interval
 from . import MEDIAN_INTERVALS, PREDICTED_STATISTICS
 
+PREDICTION_STREAM = 1
+"""Appended to a cell's stream for the prediction's draws, so that they leave the measurement's draws as they were."""
 UNPREDICTED = dict.fromkeys(PREDICTED_STATISTICS, float("nan"))
 """The prediction's columns where first order has nothing to say: an estimator that does not minimise the cost the
 covariance is of, or a trial without a finite covariance."""
