@@ -1,6 +1,7 @@
 """The shape of the suite: one `rigidbench` namespace; the report reads files and runs nothing; the core needs no
 extra."""
 
+import ast
 import os
 import subprocess
 import sys
@@ -61,3 +62,70 @@ def test_the_installed_suite_is_importable_only_as_rigidbench(tmp_path):
     assert metadata.distribution("rigidbench").read_text("top_level.txt").split() == ["rigidbench"]
     files = [str(f) for f in metadata.files("rigidbench") or [] if f.suffix == ".py" and "__editable__" not in str(f)]
     assert all(f.startswith("rigidbench/") for f in files), files
+
+
+EXPERIMENTS = ROOT / "experiments"
+KINDS_PACKAGE = "rigidbench.experiments.kinds"
+SHARED_SCIENCE = ("table3", "first_order")
+"""The packages of the science several kinds share (docs/design.md, Sec. 11): they serve the kinds and import none."""
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(EXPERIMENTS).with_suffix("").parts
+    return ".".join(("rigidbench.experiments", *(parts[:-1] if parts[-1] == "__init__" else parts)))
+
+
+def imported_modules(source: str, module: str, is_package: bool) -> set[str]:
+    """Every module an import statement of `source` (the text of `module`) can load, relative imports resolved:
+    `from a import b` may load a and a.b."""
+    package = module if is_package else module.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+            target = ".".join([*base, *([node.module] if node.module else [])])
+            out |= {target, *(f"{target}.{alias.name}" for alias in node.names)}
+    return out
+
+
+KIND_PACKAGES = frozenset(p.parent.name for p in (EXPERIMENTS / "kinds").glob("*/__init__.py"))
+
+
+def _kind_of(module: str) -> str | None:
+    """The kind package a module name lies in (rigidbench.experiments.kinds.<kind>...), else None (a name the
+    registry itself defines, such as `Kind`, is no kind)."""
+    parts = module.split(".")
+    inside = module.startswith(KINDS_PACKAGE + ".") and parts[3] in KIND_PACKAGES
+    return parts[3] if inside else None
+
+
+def _imports(path: Path) -> set[str]:
+    return imported_modules(path.read_text(), _module_name(path), path.name == "__init__.py")
+
+
+def test_the_import_reader_resolves_relative_imports_into_kinds():
+    source = "from ..noise import prediction\nfrom ... import scenes\nfrom . import Kind\nimport numpy\n"
+    found = imported_modules(source, f"{KINDS_PACKAGE}.mixed.run", is_package=False)
+    assert f"{KINDS_PACKAGE}.noise.prediction" in found and "numpy" in found
+    assert {_kind_of(m) for m in found} == {"noise", "mixed", None}
+    assert _kind_of(f"{KINDS_PACKAGE}.montecarlo") == "montecarlo" and _kind_of(f"{KINDS_PACKAGE}.Kind") is None
+
+
+def test_no_kind_imports_another_kind():
+    assert len(KIND_PACKAGES) == len(KINDS), KIND_PACKAGES
+    leaning = {}
+    for kind in sorted(KIND_PACKAGES):
+        for path in sorted((EXPERIMENTS / "kinds" / kind).rglob("*.py")):
+            others = {m for m in _imports(path) if _kind_of(m) not in (None, kind)}
+            if others:
+                leaning[str(path.relative_to(ROOT))] = sorted(others)
+    assert not leaning, leaning
+
+
+def test_the_shared_science_imports_no_kind():
+    paths = [p for package in SHARED_SCIENCE for p in sorted((EXPERIMENTS / package).rglob("*.py"))]
+    assert len(paths) > len(SHARED_SCIENCE)
+    leaning = {str(p.relative_to(ROOT)): sorted(m for m in _imports(p) if m.startswith(KINDS_PACKAGE)) for p in paths}
+    assert not any(leaning.values()), leaning
