@@ -13,12 +13,20 @@ binomial; the bound is its quantile at CHANCE shared by every level and both met
 prediction is called departing somewhere with probability at most 1 - CHANCE."""
 
 
+METRICS = ("rotation", "translation")
+
+
 def within(errors: pd.DataFrame, statistic: str) -> pd.Series:
     """Per row: the first-order median inside the measured median's interval (`rotation` or `translation`)."""
     unit = "_deg" if statistic == "rotation" else ""
     predicted = errors[f"predicted_median_{statistic}{unit}"]
     low, high = errors[f"median_{statistic}_low{unit}"], errors[f"median_{statistic}_high{unit}"]
     return (low <= predicted) & (predicted <= high)
+
+
+def inside_counts(rows: pd.DataFrame) -> dict[str, int]:
+    """Per metric of METRICS: how many rows have the first-order median inside the measured median's interval."""
+    return {s: int(within(rows, s).sum()) for s in METRICS}
 
 
 def departing(rows: pd.DataFrame, by: str, confidence: float) -> dict[float, tuple[int, int]] | None:
@@ -30,7 +38,7 @@ def departing(rows: pd.DataFrame, by: str, confidence: float) -> dict[float, tup
     quantile = 1 - (1 - CHANCE) / (2 * groups.ngroups)
     for value, group in groups:
         allowed = stats.binom.ppf(quantile, len(group), 1 - confidence)
-        outside = max(int((~within(group, s)).sum()) for s in ("rotation", "translation"))
+        outside = max(int((~within(group, s)).sum()) for s in METRICS)
         decidable |= bool(allowed < len(group))
         if outside > allowed:
             out[float(value)] = (outside, len(group))

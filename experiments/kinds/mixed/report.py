@@ -12,7 +12,7 @@ import pandas as pd
 
 from ...config import Experiment
 from ...figures import plt
-from ...first_order.verdicts import CHANCE, departing, within
+from ...first_order.verdicts import CHANCE, departing, inside_counts
 from ...markdown import g
 from ...markdown import table as markdown_table
 from ...stats import SAME_TO_ROUNDING_DEG
@@ -214,7 +214,7 @@ def _first_order_verdict(errors: pd.DataFrame, confidence: float, likelihood: fl
     mine = errors[(errors.estimator == JOINT) & errors.predicted_median_rotation_deg.notna()]
     if not len(mine):
         return f"First order predicts none of `{JOINT}`'s rows."
-    counts = {s: int(within(mine, s).sum()) for s in ("rotation", "translation")}
+    counts = inside_counts(mine)
     ratio = mine.median_rotation_deg / mine.predicted_median_rotation_deg
     text = (
         f"**First order against measured:** for `{JOINT}` (points alone and every weight), the first-order median "

@@ -10,7 +10,7 @@ import pandas as pd
 
 from ...config import Experiment
 from ...figures import plt
-from ...first_order.verdicts import CHANCE, departing, within
+from ...first_order.verdicts import CHANCE, departing, inside_counts, within
 from ...markdown import g
 from ...markdown import table as markdown_table
 from ...stats import SAME_TO_ROUNDING_DEG
@@ -158,7 +158,7 @@ def _first_order_verdict(errors: pd.DataFrame, reference: str, confidence: float
     mine = predicted[predicted.estimator == reference]
     if not len(mine):
         return f"First order predicts none of `{reference}`'s noisy cells."
-    counts = {s: int(within(mine, s).sum()) for s in ("rotation", "translation")}
+    counts = inside_counts(mine)
     ratio = mine.median_rotation_deg / mine.predicted_median_rotation_deg
     text = (
         f"**First order against measured:** the first-order median lies inside `{reference}`'s measured median's "
@@ -189,7 +189,7 @@ def _first_order_verdict(errors: pd.DataFrame, reference: str, confidence: float
 def _others_against_first_order(predicted: pd.DataFrame, reference: str, counts: dict[str, int]) -> str:
     others = {}
     for name, rows in predicted[predicted.estimator != reference].groupby("estimator"):
-        others[name] = {s: int(within(rows, s).sum()) for s in ("rotation", "translation")}
+        others[name] = inside_counts(rows)
     if not others:
         return ""
     different = {name: c for name, c in others.items() if c != counts}
