@@ -36,11 +36,23 @@ class Aggregation:
 
 
 @dataclass(frozen=True)
+class SeedSpread:
+    # Every cell over independent replications of the whole protocol, beside the config seed's value.
+    seeds: int = 100
+    estimator: str = "dq"  # with points only every exact estimator gives the same estimates to rounding
+
+    def problems(self) -> list[tuple[str, str]]:
+        return [("seeds", "at least 40 (a central 95% range needs one beyond each end)")] if self.seeds < 40 else []
+
+
+@dataclass(frozen=True)
 class Settings(Protocol):
-    """The config keys of an experiment on the Table 3 draws beside the common ones: its trials and aggregation."""
+    """The config keys of an experiment on the Table 3 draws beside the common ones (monte-carlo's, and the base of
+    historical-svd's, whose recorded configs carry the seed spread too)."""
 
     trials: Trials = Trials()
     aggregation: Aggregation = Aggregation()
+    seed_spread: SeedSpread = SeedSpread()
 
     def problems(self) -> list[tuple[str, str]]:
         out = super().problems()

@@ -1,28 +1,7 @@
 """The `monte-carlo` kind: the Table 3 protocol, point sets x noise draws per size, the sd of each parameter."""
 
-from dataclasses import dataclass
-
-from ...table3.protocol import PARAMETERS
-from ...table3.protocol import Settings as Table3Settings
+from ...table3.protocol import PARAMETERS, Settings
 from .. import Kind
-
-
-@dataclass(frozen=True)
-class SeedSpread:
-    # Every cell over independent replications of the whole protocol, beside the config seed's value.
-    seeds: int = 100
-    estimator: str = "dq"  # with points only every exact estimator gives the same estimates to rounding
-
-    def problems(self) -> list[tuple[str, str]]:
-        return [("seeds", "at least 40 (a central 95% range needs one beyond each end)")] if self.seeds < 40 else []
-
-
-@dataclass(frozen=True)
-class Settings(Table3Settings):
-    """The config keys of a monte-carlo experiment beside the common ones: the protocol's and the seed spread."""
-
-    seed_spread: SeedSpread = SeedSpread()
-
 
 KIND = Kind(
     name="monte-carlo",
