@@ -5,7 +5,7 @@ folder, completed with a manifest, and only then moved into place, with SIGINT a
 files move. An interrupt before the manifest leaves the old set untouched and the staging folder is removed; a
 hard kill (SIGKILL, power loss) while the files move leaves a staging folder with its manifest, which the next
 publish into that folder completes (`recover`). Either way a reader finds the old set or the new one, and the
-provenance's file hashes (`results.provenance`) let `diff` tell a mixed set from a whole one.
+provenance's file hashes (`provenance.provenance`) let `diff` tell a mixed set from a whole one.
 
 A results folder is handed around (CI artifacts, a colleague's run), so nothing in it is trusted to name a path:
 a staging manifest may name only plain files of its own staging folder, and symbolic links in the folder are

@@ -148,14 +148,14 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _diff(args: argparse.Namespace) -> int:
-    from . import config, results
+    from . import config, diff
 
     try:
-        experiments = (results.recorded_experiments(args.expected) if args.configs_from_results
+        experiments = (diff.recorded_experiments(args.expected) if args.configs_from_results
                        else config.all_configs(args.configs))  # fmt: skip
-        drifts = results.diff_results(args.expected, args.actual, experiments)
-        provenances = results.compare_provenance(args.expected, args.actual, experiments)
-    except (results.UncomparableError, config.ConfigError) as error:
+        drifts = diff.diff_results(args.expected, args.actual, experiments)
+        provenances = diff.compare_provenance(args.expected, args.actual, experiments)
+    except (diff.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
     for note in provenances.warnings + provenances.dirty:
@@ -340,9 +340,9 @@ EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experim
 def user_errors() -> tuple[type[BaseException], ...]:
     """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
     a bug in the code and keeps its traceback (exit 1)."""
-    from . import atomic, benchmarks, config, datasets, executors, results, scans
+    from . import atomic, benchmarks, config, datasets, diff, executors, scans
 
-    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, results.UncomparableError,
+    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, diff.UncomparableError,
             executors.SchedulerUnreachableError, datasets.MissingDataError, datasets.DatasetError,
             scans.ScanFormatError, benchmarks.BenchmarkFileError, estimators.InvalidInputError,
             estimators.DegenerateInputError)  # fmt: skip

@@ -17,9 +17,9 @@ from rigidbench.estimators.checks import CheckResult, run_checks
 from .atomic import check_writable_folder
 from .config import Experiment, load
 from .datasets import MissingDataError
+from .diff import UncomparableError, diff_table
 from .markdown import table as markdown_table
 from .paths import CONFIG_DIR, RESULTS_DIR
-from .results import UncomparableError, diff_table
 from .runner import run
 
 AGAINST = ("dq", "arun-svd")

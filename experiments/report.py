@@ -14,12 +14,12 @@ import pandas as pd
 
 from .atomic import check_writable_folder, publish
 from .config import ConfigError, Experiment, all_configs
+from .diff import recorded_experiments
 from .figures import svg_text
 from .kinds import KINDS
 from .markdown import table as markdown_table
 from .models import feeder
 from .paths import CONFIG_DIR
-from .results import recorded_experiments
 
 REPORT = "report.md"
 

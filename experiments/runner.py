@@ -15,9 +15,10 @@ from .atomic import check_writable_folder, publish
 from .cellstore import CellStore, Usage, column_problem, round_trip
 from .config import ConfigError, Experiment, all_configs
 from .datasets import MissingDataError
+from .diff import published_by_this_code
 from .executors import InProcess, OnDask
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
-from .results import csv_text, provenance_name, published_by_this_code, result_set
+from .provenance import csv_text, provenance_name, result_set
 
 
 def estimator_names(experiment: Experiment) -> list[str]:

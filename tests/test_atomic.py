@@ -15,7 +15,7 @@ import pytest
 from rigidbench.experiments import atomic, cellstore, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, load
-from rigidbench.experiments.results import check_provenance
+from rigidbench.experiments.diff import check_provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"sizes": [5], "estimators": ["dq", "arun-svd"], "trials": {"point_sets": 2, "noise_draws": 2}}

@@ -12,7 +12,7 @@ import pytest
 
 from rigidbench import estimators
 from rigidbench.estimators.registry import builtin_names, bundled_names
-from rigidbench.experiments import results, runner
+from rigidbench.experiments import diff, provenance, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
 
@@ -348,11 +348,11 @@ def test_a_new_config_of_an_existing_kind_needs_no_code(tmp_path):
     assert "(`table3_small`)" in report and "| 5 | theta (deg) |" in report
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
-    assert results.diff_results(out, copy, [experiment]) == []
+    assert diff.diff_results(out, copy, [experiment]) == []
     table = pd.read_csv(copy / "small.csv")
     table.loc[0, "sd_x"] *= 2
     _regenerated(copy, "small.csv", table)
-    assert [d.column for d in results.diff_results(out, copy, [experiment])] == ["sd_x"]
+    assert [d.column for d in diff.diff_results(out, copy, [experiment])] == ["sd_x"]
 
 
 # --- diff -------------------------------------------------------------------------------------------------
@@ -366,7 +366,7 @@ def _copy(reproduced: Path, tmp_path: Path) -> Path:
 
 def _regenerated(folder: Path, file: str, table: pd.DataFrame) -> None:
     """Write `table` as a regeneration elsewhere would: the file and its hash in its set's provenance."""
-    text = results.csv_text(table)
+    text = provenance.csv_text(table)
     (folder / file).write_text(text)
     for record_path in folder.glob("*.provenance.json"):
         record = json.loads(record_path.read_text())
@@ -523,9 +523,9 @@ def test_diff_matches_nan_identifiers(tmp_path):
     (tmp_path / "a.csv").write_text(text)
     (tmp_path / "b.csv").write_text(text)
     output = Output("t.csv", ["case", "level"])
-    assert results.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output) == []
+    assert diff.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output) == []
     (tmp_path / "b.csv").write_text(text.replace("1.5", "1.6"))
-    drifts = results.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output)
+    drifts = diff.diff_table(tmp_path / "a.csv", tmp_path / "b.csv", output)
     assert [(d.row, d.column) for d in drifts] == [("row (case=planar, level=nan) (line 2)", "value")]
 
 

@@ -24,7 +24,7 @@ from rigidbench.experiments import atomic, config, runner
 from rigidbench.experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR
-from rigidbench.experiments.results import published_by_this_code
+from rigidbench.experiments.diff import published_by_this_code
 
 NAMES = ["dq", "arun-svd"]
 SIZES = (5, 10)  # two cells: one damaged, one resumed

@@ -12,7 +12,7 @@ import pytest
 
 from rigidbench.experiments import runner
 from rigidbench.experiments.config import CONFIG_DIR, load
-from rigidbench.experiments.results import diff_results
+from rigidbench.experiments.diff import diff_results
 
 ROOT = Path(__file__).resolve().parents[1]
 

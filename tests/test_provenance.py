@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from rigidbench.experiments import results, runner
+from rigidbench.experiments import provenance, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, load
 from rigidbench.experiments.report import Context, environment_section
@@ -28,20 +28,20 @@ def _git(repo: Path, *args: str) -> str:
 def checkout(tmp_path, monkeypatch) -> Path:
     """A git repository standing in for the code's checkout: a package, committed results and an output folder."""
     repo = tmp_path / "repo"
-    for name in ("pkg/results.py", "pkg/module.py", "results/table.csv", "paper/report.md", "out/table.csv"):
+    for name in ("pkg/provenance.py", "pkg/module.py", "results/table.csv", "paper/report.md", "out/table.csv"):
         (repo / name).parent.mkdir(parents=True, exist_ok=True)
         (repo / name).write_text("committed\n")
     _git(repo, "init", "--quiet")
     _git(repo, "add", ".")
     _git(repo, "commit", "--quiet", "-m", "initial")
-    monkeypatch.setattr(results, "CODE_FILE", repo / "pkg" / "results.py")
-    monkeypatch.setattr(results, "COMMITTED_OUTPUTS", (repo / "results", repo / "paper"))
+    monkeypatch.setattr(provenance, "CODE_FILE", repo / "pkg" / "provenance.py")
+    monkeypatch.setattr(provenance, "COMMITTED_OUTPUTS", (repo / "results", repo / "paper"))
     return repo
 
 
 @needs_git
 def test_the_recorded_commit_is_head_and_exists():
-    state = results.git_state()
+    state = provenance.git_state()
     head = _git(ROOT, "rev-parse", "HEAD")
     assert state["git_commit"] == head and state["git_unavailable"] is None
     assert subprocess.run(["git", "cat-file", "-e", f"{head}^{{commit}}"], cwd=ROOT).returncode == 0
@@ -49,7 +49,7 @@ def test_the_recorded_commit_is_head_and_exists():
 
 @needs_git
 def test_a_clean_checkout_is_not_dirty(checkout):
-    state = results.git_state()
+    state = provenance.git_state()
     assert state["git_commit"] == _git(checkout, "rev-parse", "HEAD")
     assert (state["git_dirty"], state["git_dirty_files"], state["git_dirty_paths"]) == (False, 0, [])
 
@@ -57,7 +57,7 @@ def test_a_clean_checkout_is_not_dirty(checkout):
 @needs_git
 def test_a_modified_tracked_file_makes_it_dirty_and_is_named(checkout):
     (checkout / "pkg" / "module.py").write_text("changed\n")
-    state = results.git_state()
+    state = provenance.git_state()
     assert (state["git_dirty"], state["git_dirty_files"], state["git_dirty_paths"]) == (True, 1, ["pkg/module.py"])
 
 
@@ -66,24 +66,25 @@ def test_outputs_and_untracked_files_do_not_make_it_dirty(checkout):
     for name in ("results/table.csv", "paper/report.md", "out/table.csv"):
         (checkout / name).write_text("regenerated\n")
     (checkout / "pkg" / "scratch.py").write_text("untracked\n")
-    assert results.git_state(out_dir=checkout / "out")["git_dirty"] is False
-    assert results.git_state()["git_dirty_paths"] == ["out/table.csv"]  # another output folder's file is code
+    assert provenance.git_state(out_dir=checkout / "out")["git_dirty"] is False
+    assert provenance.git_state()["git_dirty_paths"] == ["out/table.csv"]  # another output folder's file is code
 
 
 @needs_git
 def test_staged_renames_and_many_changes_are_counted_with_the_paths_capped(checkout):
     _git(checkout, "mv", "pkg/module.py", "pkg/renamed module.py")
-    for i in range(results.DIRTY_PATHS_KEPT + 5):
+    for i in range(provenance.DIRTY_PATHS_KEPT + 5):
         (checkout / "pkg" / f"extra{i:02d}.py").write_text("new\n")
     _git(checkout, "add", "pkg")
-    state = results.git_state()
-    assert state["git_dirty_files"] == results.DIRTY_PATHS_KEPT + 6
-    assert len(state["git_dirty_paths"]) == results.DIRTY_PATHS_KEPT and "pkg/module.py" not in state["git_dirty_paths"]
+    state = provenance.git_state()
+    assert state["git_dirty_files"] == provenance.DIRTY_PATHS_KEPT + 6
+    kept = provenance.DIRTY_PATHS_KEPT
+    assert len(state["git_dirty_paths"]) == kept and "pkg/module.py" not in state["git_dirty_paths"]
 
 
 def test_without_git_the_commit_is_null_with_the_reason(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path))  # no git executable on it
-    state = results.git_state()
+    state = provenance.git_state()
     assert state["git_commit"] is None and state["git_dirty"] is None
     assert state["git_unavailable"] == "git is not installed"
 
@@ -91,30 +92,30 @@ def test_without_git_the_commit_is_null_with_the_reason(tmp_path, monkeypatch):
 @needs_git
 def test_outside_a_checkout_the_commit_is_null_with_the_reason(tmp_path, monkeypatch):
     (tmp_path / "pkg").mkdir()
-    monkeypatch.setattr(results, "CODE_FILE", tmp_path / "pkg" / "results.py")
+    monkeypatch.setattr(provenance, "CODE_FILE", tmp_path / "pkg" / "provenance.py")
     monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path))  # never the checkout of a folder above
-    state = results.git_state()
+    state = provenance.git_state()
     assert state["git_commit"] is None and "rev-parse" in state["git_unavailable"]
 
 
 @needs_git
 def test_a_copy_of_the_code_inside_another_checkout_records_no_commit(checkout, monkeypatch):
     (checkout / "site-packages").mkdir()
-    monkeypatch.setattr(results, "CODE_FILE", checkout / "site-packages" / "results.py")
-    state = results.git_state()
+    monkeypatch.setattr(provenance, "CODE_FILE", checkout / "site-packages" / "provenance.py")
+    state = provenance.git_state()
     assert state["git_commit"] is None and "not tracked" in state["git_unavailable"]
 
 
 def test_a_whole_record_is_written_without_git(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path))
     experiment = load(CONFIG_DIR / "table3.toml", overrides=TINY)
-    record = json.loads(results.result_set(experiment, {})[results.provenance_name(experiment)])
+    record = json.loads(provenance.result_set(experiment, {})[provenance.provenance_name(experiment)])
     assert record["git_commit"] is None and record["git_unavailable"] == "git is not installed"
 
 
 def test_the_cpu_model_and_blas_are_named_on_this_machine():
-    assert isinstance(results.cpu_model(), str) and results.cpu_model().strip()
-    found = results.linear_algebra()
+    assert isinstance(provenance.cpu_model(), str) and provenance.cpu_model().strip()
+    found = provenance.linear_algebra()
     for api in ("blas", "lapack"):
         assert all(isinstance(found[api][k], str) and found[api][k] not in ("", "unknown") for k in ("name", "version"))
     assert found["runtime"] or found["runtime_unavailable"]
@@ -125,10 +126,10 @@ def test_the_cpu_model_and_blas_are_named_on_this_machine():
 def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
     cpuinfo = tmp_path / "cpuinfo"
     cpuinfo.write_text("processor\t: 0\nmodel name\t: Example CPU @ 3.00GHz \nflags\t\t: fpu\n")
-    assert results._cpuinfo_model(cpuinfo) == "Example CPU @ 3.00GHz"
+    assert provenance._cpuinfo_model(cpuinfo) == "Example CPU @ 3.00GHz"
     cpuinfo.write_text("processor\t: 0\nCPU part\t: 0xd0c\n")  # an ARM machine: no model name
-    assert results._cpuinfo_model(cpuinfo) is None
-    assert results._cpuinfo_model(tmp_path / "absent") is None
+    assert provenance._cpuinfo_model(cpuinfo) is None
+    assert provenance._cpuinfo_model(tmp_path / "absent") is None
 
 
 def test_diff_ignores_the_commit_and_the_machine(tmp_path, capsys):

@@ -21,7 +21,7 @@ from rigidbench.experiments import config, runner
 from rigidbench.experiments.benchmarks import SCALE_CONFIG, Subject
 from rigidbench.experiments.executors import InProcess
 from rigidbench.experiments.paths import CONFIG_DIR
-from rigidbench.experiments.results import csv_text
+from rigidbench.experiments.provenance import csv_text
 
 WORKERS = 2
 EXPERIMENT = config.load(CONFIG_DIR / "scale" / f"{SCALE_CONFIG}.toml")
