@@ -17,7 +17,6 @@ import json
 import os
 import shutil
 import sys
-import tempfile
 from collections.abc import Mapping
 from itertools import zip_longest
 from pathlib import Path
@@ -25,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import OutputFolderError, check_writable_folder, read_regular_file
+from .atomic import OutputFolderError, check_writable_folder, read_regular_file, write_atomically
 from .config import Experiment
 
 STORE = ".rigidbench-cells"
@@ -225,16 +224,7 @@ class CellStore:
         if target.is_dir() and not target.is_symlink():
             shutil.rmtree(target)  # planted where this cell goes, inside the store's own folder
         text = json.dumps({**self.identity, "key": json.loads(_key_text(key)), "tables": tables, "usage": usage})
-        handle, temporary = tempfile.mkstemp(dir=self.folder, prefix=".cell.", suffix=".tmp")
-        try:
-            with os.fdopen(handle, "w", encoding="utf-8") as stream:
-                stream.write(text)
-                stream.flush()
-                os.fsync(stream.fileno())
-            os.replace(temporary, target)  # over a planted link: the link is replaced, not written through
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
+        write_atomically(target, text)  # over a planted link: the link is replaced, not written through
 
     def clear(self) -> None:
         """Forget every stored cell of the experiment (its result set now holds them). Only real folders are

@@ -126,6 +126,12 @@ def _identity(row: pd.Series, keys: list[str]) -> tuple:
     return tuple(_NAN if isinstance(row[k], float) and math.isnan(row[k]) else row[k] for k in keys)
 
 
+def rows_by_identity(table: pd.DataFrame, keys: list[str]) -> dict[tuple, tuple[int, pd.Series]]:
+    """Each row of `table` under its identifier values (a NaN identifier matching a NaN), with its position: how a
+    row of one result table is found in another."""
+    return {_identity(row, keys): (line, row) for line, row in table.iterrows()}
+
+
 def diff_table(
     expected_path: Path, actual_path: Path, output: Output, estimators: set[str] | None = None
 ) -> list[Drift]:
@@ -151,8 +157,8 @@ def diff_table(
     for side, table in (("expected", expected), ("actual", actual)):
         if table.duplicated(keys).any():
             raise UncomparableError(f"{file} ({side}): identifier columns {keys} do not identify rows uniquely")
-    expected_rows = {_identity(r, keys): (i, r) for i, r in expected.iterrows()}
-    actual_rows = {_identity(r, keys): r for _, r in actual.iterrows()}
+    expected_rows = rows_by_identity(expected, keys)
+    actual_rows = {key: row for key, (_, row) in rows_by_identity(actual, keys).items()}
 
     def label(key: tuple, line: int | None) -> str:
         where = ", ".join(f"{k}={v}" for k, v in zip(keys, key, strict=True))

@@ -6,20 +6,31 @@
 For each table, column and row regime (where the table has one), prints the largest absolute and relative
 difference and the largest ratio in decades between the first folder and any other, with the tolerance the config
 declares and whether it holds: set a tolerance from the measured spread with a margin, and write both beside it.
+Rows are matched as `rigidbench diff` matches them (`diff.rows_by_identity`).
 """
 
 import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from rigidbench.experiments.config import all_configs
+from rigidbench.experiments.config import Output, all_configs
+from rigidbench.experiments.diff import rows_by_identity
 
 
-def _spread(expected: pd.DataFrame, actual: pd.DataFrame, keys: list[str], column: str) -> tuple[float, float, float]:
-    merged = expected.merge(actual, on=keys, suffixes=("_e", "_a"))
-    e, a = merged[f"{column}_e"].astype(float), merged[f"{column}_a"].astype(float)
+def _pairs(expected: pd.DataFrame, actual: pd.DataFrame, output: Output, column: str) -> np.ndarray:
+    """The (expected, actual) values of `column` in the rows both tables hold, as diff matches rows: shape (n, 2)."""
+    keys = list(output.identifiers)
+    found = rows_by_identity(actual, keys)
+    pairs = [(row[column], found[key][1][column]) for key, (_, row) in rows_by_identity(expected, keys).items()
+             if key in found]  # fmt: skip
+    return np.array(pairs, dtype=float).reshape(-1, 2)
+
+
+def _spread(pairs: np.ndarray) -> tuple[float, float, float]:
+    e, a = pd.Series(pairs[:, 0]), pd.Series(pairs[:, 1])
     both = e.notna() & a.notna()
     e, a = e[both], a[both]
     absolute = float((a - e).abs().max()) if len(e) else 0.0
@@ -46,16 +57,10 @@ def main(folders: list[Path]) -> None:
                     continue
                 for regime in regimes:
                     part = expected if regime is None else expected[expected[output.regime_column] == regime]
-                    measured = [_spread(part, t, output.identifiers, column) for t in tables]
-                    absolute, relative, decades = (max(m[i] for m in measured) for i in range(3))
+                    paired = [_pairs(part, t, output, column) for t in tables]
+                    absolute, relative, decades = (max(_spread(p)[i] for p in paired) for i in range(3))
                     tolerance = output.tolerance_of(column, regime)
-                    holds = all(
-                        tolerance.accepts(float(x), float(y))
-                        for t in tables
-                        for x, y in part.merge(t, on=output.identifiers, suffixes=("_e", "_a"))[
-                            [f"{column}_e", f"{column}_a"]
-                        ].itertuples(index=False)
-                    )
+                    holds = all(tolerance.accepts(float(x), float(y)) for p in paired for x, y in p)
                     print(
                         f"| {output.file} | {column} | {regime or '-'} | {absolute:.2g} | {relative:.2g} | "
                         f"{decades:.2g} | {tolerance.describe()}{' (loose)' if tolerance.loose else ''} | "
