@@ -13,6 +13,8 @@ from rigidbench import estimators
 from rigidbench.estimators.checks import run_checks
 from rigidbench.estimators.registry import historical_names
 
+from .distribution import extra_providing
+
 
 def _list(args: argparse.Namespace) -> int:
     selected = historical_names() if args.historical else estimators.names()
@@ -332,11 +334,6 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
-EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experiments", "open3d": "open3d",
-          "kiss_icp": "kiss-icp", "evo": "peers", "dask": "distributed", "distributed": "distributed"}  # fmt: skip
-"""The optional dependency (extra) that provides each library a command may import."""
-
-
 def user_errors() -> tuple[type[BaseException], ...]:
     """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
     a bug in the code and keeps its traceback (exit 1)."""
@@ -360,7 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.run(args)
     except ModuleNotFoundError as error:
-        extra = EXTRAS.get((error.name or "").split(".")[0])
+        extra = extra_providing((error.name or "").split(".")[0])
         if extra is None:
             raise
         print(f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",

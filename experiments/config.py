@@ -224,6 +224,7 @@ def build_experiment(data: dict[str, Any], file: Path | str) -> Experiment:
         raise ConfigError(file, "kind", f"a value (one of {', '.join(map(repr, KINDS))}); the key is required")
     if data["kind"] not in KINDS:
         raise ConfigError(file, "kind", "one of " + ", ".join(map(repr, KINDS)), data["kind"])
+    data = _estimators_expanded(data, file)
     settings_type = KINDS[data["kind"]].settings
     own = {f.name for f in dataclasses.fields(settings_type)}
     for key in data:
@@ -231,6 +232,22 @@ def build_experiment(data: dict[str, Any], file: Path | str) -> Experiment:
             raise ConfigError.unknown_key(file, key, sorted([*_COMMON, *own]))
     settings = build(settings_type, {k: v for k, v in data.items() if k in own}, file)
     return build(Experiment, {k: v for k, v in data.items() if k in _COMMON} | {"settings": settings}, file)
+
+
+BUNDLED = "bundled"
+"""`estimators = "bundled"`: the built-ins and the peers rigidbench ships (`distribution.bundled_estimators`), listed
+by loading, so the effective config, its hash and the results are those of the explicit list."""
+
+
+def _estimators_expanded(data: dict[str, Any], file: Path | str) -> dict[str, Any]:
+    value = data.get("estimators")
+    if value == BUNDLED:
+        from .distribution import bundled_estimators
+
+        return {**data, "estimators": bundled_estimators()}
+    if isinstance(value, str) and value != "all":
+        raise ConfigError(file, "estimators", f'a list of estimator names, "all" or "{BUNDLED}"', value)
+    return data
 
 
 def _describe(hint: Any) -> str:

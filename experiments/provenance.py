@@ -18,9 +18,9 @@ import pandas as pd
 
 from .cellstore import Usage, code_sha256, estimator_sources
 from .config import Experiment
+from .distribution import recorded_packages
 from .paths import PAPER_DIR, RESULTS_DIR
 
-PACKAGES = ("rigidbench", "numpy", "scipy", "numba", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")
 ROOT = Path(__file__).resolve().parents[1]
 LOCK_FILE = ROOT / "requirements.lock"
 # The commit is asked of the checkout holding this file, wherever the command is run from.
@@ -217,7 +217,7 @@ def provenance(
         "code_sha256": code_sha256(),
         "files": {name: hashlib.sha256(text.encode()).hexdigest() for name, text in sorted(files.items())},
         **git_state(out_dir),
-        "packages": {package: _installed(package) for package in PACKAGES},
+        "packages": {package: _installed(package) for package in recorded_packages()},
         "estimators": experiment_estimators(experiment),
         "backend": _backend(),
         "code_paths": code_paths(experiment, usage or {}),

@@ -176,6 +176,39 @@ def test_unknown_estimator_is_a_config_error(tmp_path):
         estimator_names(experiment)
 
 
+BUNDLED = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion", "evo-umeyama",
+           "open3d-umeyama", "scipy-kabsch"]  # fmt: skip
+
+
+def test_bundled_lists_the_estimators_the_committed_configs_listed_by_name(tmp_path):
+    saying_bundled = [p for p in sorted(CONFIG_DIR.glob("*.toml")) if 'estimators = "bundled"' in p.read_text()]
+    assert len(saying_bundled) >= 9
+    for path in saying_bundled:
+        experiment = load(path)
+        assert experiment.estimators == BUNDLED, path
+        # The effective config, and so its hash and the committed provenance, are those of the explicit list.
+        explicit = load(_write(tmp_path, _estimators(path.read_text(), repr(BUNDLED).replace("'", '"')), path.stem))
+        assert explicit.as_dict() == experiment.as_dict() and explicit.digest == experiment.digest
+
+
+def test_bundled_does_not_depend_on_the_plugins_installed(tmp_path, monkeypatch):
+    from rigidbench.estimators.registry import REGISTRY
+
+    # A peer whose library is missing is still bundled: the committed configs must not change with the machine.
+    monkeypatch.setitem(REGISTRY.unavailable, "evo-umeyama", "evo is not installed")
+    monkeypatch.delitem(REGISTRY._estimators, "evo-umeyama", raising=False)
+    assert load(_write(tmp_path, _estimators(TABLE3, '"bundled"'))).estimators == BUNDLED
+
+
+@pytest.mark.parametrize("value", ['"bundeld"', '"every"', '""'])
+def test_an_unknown_estimators_word_is_a_config_error(tmp_path, value):
+    path = _write(tmp_path, _estimators(TABLE3, value))
+    with pytest.raises(ConfigError) as raised:
+        load(path)
+    message = str(raised.value)
+    assert str(path) in message and "[estimators]" in message and '"all" or "bundled"' in message, message
+
+
 def test_digest_changes_with_the_config(tmp_path):
     a = load(_write(tmp_path, TABLE3))
     b = load(_write(tmp_path, TABLE3.replace("seed = 1991", "seed = 1992")))
