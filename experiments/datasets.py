@@ -80,7 +80,6 @@ THREEDMATCH = Dataset(
     ("src.npy", "ref.npy", "gt.npy"),
     "the GeoTransformer demo data, https://github.com/qinzheng93/GeoTransformer (data/demo)",
 )
-DATASETS = {d.name: d for d in (BUNNY, LIDAR, THREEDMATCH)}
 
 
 def bunny_poses(folder: Path) -> dict[str, np.ndarray]:

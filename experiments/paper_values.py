@@ -10,9 +10,6 @@ PUBLISHED_DIR = Path(__file__).parent / "published"
 PAPER_SECONDS_PER_SAMPLE = 1.0e-3
 PAPER_TIMING_MACHINE = "Compaq 386/20 with an 80387"
 
-# Which published method each regenerated estimator is compared with in the report.
-PUBLISHED_METHOD = {"arun-svd": "SVD", "dq": "DQ"}
-
 
 def table3() -> pd.DataFrame:
     return pd.read_csv(PUBLISHED_DIR / "table3.csv")
