@@ -5,6 +5,7 @@ the machine is, and a comparison with a baseline run normalises each time by a r
 section is the exception: wall times of one experiment's cells in-process and on local Dask workers, and their ratio.
 """
 
+import functools
 import itertools
 import json
 from dataclasses import dataclass
@@ -17,7 +18,11 @@ from rigidbench.estimators.registry import builtin_names
 
 from .markdown import table as markdown_table
 
-BUILT_INS = tuple(builtin_names())
+
+@functools.cache
+def built_ins() -> tuple[str, ...]:
+    """The built-in estimators, asked of the registry when a table is made: importing this module loads no plugin."""
+    return tuple(builtin_names())
 
 
 class BenchmarkFileError(ValueError):
@@ -142,9 +147,9 @@ def times_table(frame: pd.DataFrame, scenario: str) -> str:
     """Per-problem median times in microseconds: one row per subject, one column per size."""
     part = frame[frame.scenario == scenario]
     pivot = part.pivot_table(index="subject", columns="n", values="per_problem_s", aggfunc="first")
-    order = [s for s in BUILT_INS if s in pivot.index] + sorted(s for s in pivot.index if s not in BUILT_INS)
+    order = [s for s in built_ins() if s in pivot.index] + sorted(s for s in pivot.index if s not in built_ins())
     pivot = pivot.loc[order]
-    table = pd.DataFrame({"subject": [f"`{s}`" if s in BUILT_INS else s for s in pivot.index]})
+    table = pd.DataFrame({"subject": [f"`{s}`" if s in built_ins() else s for s in pivot.index]})
     for n in pivot.columns:
         table[f"N = {n:,}"] = [_microseconds(v) for v in pivot[n]]
     return markdown_table(table)
@@ -155,7 +160,7 @@ def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
     rows, met, checked = [], 0, 0
     for target in TARGETS:
         cells = [target.description]
-        for name in BUILT_INS:
+        for name in built_ins():
             value = target.value(frame, name)
             if pd.isna(value):
                 cells.append("not measured")
@@ -166,7 +171,7 @@ def targets_table(frame: pd.DataFrame) -> tuple[str, int, int]:
             shown = f"{value * 1e6:.2f} us" if target.reference is None else f"{value:.2f}x"
             cells.append(f"{shown} {'met' if ok else f'missed ({value / target.bound:.2f}x over)'}")
         rows.append(cells)
-    return markdown_table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in BUILT_INS)])), met, checked
+    return markdown_table(pd.DataFrame(rows, columns=["target", *(f"`{n}`" for n in built_ins())])), met, checked
 
 
 WHY = """\
@@ -437,7 +442,7 @@ def summary_rows(path: Path) -> list[list[str]]:
         return []
     frame, _ = load(path)
     rows = []
-    batch = frame[(frame.scenario == "batch") & (frame.n == 30) & frame.subject.isin(BUILT_INS)]
+    batch = frame[(frame.scenario == "batch") & (frame.n == 30) & frame.subject.isin(built_ins())]
     open3d = frame[(frame.scenario == "batch") & (frame.n == 30) & (frame.subject == Subject.OPEN3D_PER_PROBLEM)]
     if len(batch):
         from .kinds.timing.report import SPEED_MARGIN, indistinguishable_from_fastest
@@ -450,7 +455,7 @@ def summary_rows(path: Path) -> list[list[str]]:
         against = f", against {open3d.per_problem_s.iloc[0] * 1e6:.2f} us for open3d per call" if len(open3d) else ""
         rows.append(["many small problems (RANSAC, Monte Carlo)", use,
                      f"{times.min():.2f}-{times.max():.2f} us per problem at N = 30{against}"])  # fmt: skip
-    large = frame[(frame.scenario == "single") & (frame.n == 1_000_000) & frame.subject.isin(BUILT_INS)]
+    large = frame[(frame.scenario == "single") & (frame.n == 1_000_000) & frame.subject.isin(built_ins())]
     if len(large):
         rows.append(["one large cloud (an ICP step)", "any built-in",
                      f"{large.per_problem_s.min() * 1e3:.1f}-{large.per_problem_s.max() * 1e3:.1f} ms at 1,000,000 "

@@ -1,20 +1,37 @@
-"""What every figure shares: a non-interactive backend, stable SVG output. Each kind draws its own (kinds/*/report)."""
+"""What every figure shares: a non-interactive backend, stable SVG output. Each kind draws its own (kinds/*/report).
 
+matplotlib is set up when pyplot is first asked for (`from ...figures import plt` in a kind's report, or
+`svg_text`), not when this module is imported: reading or diffing results never loads it.
+"""
+
+import functools
 from io import StringIO
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-plt.rcParams["svg.hashsalt"] = "rigidbench"  # stable element ids in the SVG
-
-__all__ = ["plt", "svg_text"]
+from types import ModuleType
+from typing import Any
 
 
-def svg_text(figure: plt.Figure) -> str:
-    """The figure as SVG text without the creation date, so that equal figures are equal files."""
+@functools.cache
+def pyplot() -> ModuleType:
+    """matplotlib.pyplot on the non-interactive Agg backend, with stable element ids in its SVG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["svg.hashsalt"] = "rigidbench"
+    return plt
+
+
+def __getattr__(name: str) -> Any:
+    if name == "plt":  # the kinds' reports draw with `plt`; it is made on first use
+        return pyplot()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def svg_text(figure: Any) -> str:
+    """The figure (a matplotlib Figure) as SVG text without the creation date, so that equal figures are equal
+    files."""
     buffer = StringIO()
     figure.savefig(buffer, format="svg", metadata={"Date": None})
-    plt.close(figure)
+    pyplot().close(figure)
     return buffer.getvalue()

@@ -22,7 +22,7 @@ from rigidbench.estimators.geometry import apply, homogeneous, random_rotations
 from rigidbench.experiments import benchmarks
 from rigidbench.experiments.benchmarks import Subject
 
-BUILT_INS = list(benchmarks.BUILT_INS)
+BUILT_INS = list(benchmarks.built_ins())
 SINGLE_SIZES = [3, 30, 1_000, 100_000, 1_000_000]
 NUMPY_PATH_SIZES = [30, 1_000, 1_000_000]
 BATCH = 10_000
