@@ -14,6 +14,8 @@ from rigidbench.estimators import UnknownEstimatorError
 from rigidbench.estimators.checks import run_checks
 from rigidbench.estimators.registry import historical_names
 
+from .distribution import extra_providing
+
 
 def _list(args: argparse.Namespace) -> int:
     selected = historical_names() if args.historical else estimators.names()
@@ -141,14 +143,14 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _diff(args: argparse.Namespace) -> int:
-    from . import config, results
+    from . import config, diff
 
     try:
-        experiments = (results.recorded_experiments(args.expected) if args.configs_from_results
+        experiments = (diff.recorded_experiments(args.expected) if args.configs_from_results
                        else config.all_configs(args.configs))  # fmt: skip
-        drifts = results.diff_results(args.expected, args.actual, experiments)
-        provenances = results.compare_provenance(args.expected, args.actual, experiments)
-    except (results.UncomparableError, config.ConfigError) as error:
+        drifts = diff.diff_results(args.expected, args.actual, experiments)
+        provenances = diff.compare_provenance(args.expected, args.actual, experiments)
+    except (diff.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
     for note in provenances.warnings + provenances.dirty:
@@ -325,17 +327,12 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
-EXTRAS = {"pandas": "experiments", "matplotlib": "experiments", "tqdm": "experiments", "open3d": "open3d",
-          "kiss_icp": "kiss-icp", "evo": "peers", "dask": "distributed", "distributed": "distributed"}  # fmt: skip
-"""The optional dependency (extra) that provides each library a command may import."""
-
-
 def user_errors() -> tuple[type[BaseException], ...]:
     """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
     a bug in the code and keeps its traceback (exit 1)."""
-    from . import atomic, benchmarks, config, datasets, executors, results, scans
+    from . import atomic, benchmarks, config, datasets, diff, executors, scans
 
-    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, results.UncomparableError,
+    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, diff.UncomparableError,
             executors.SchedulerUnreachableError, datasets.MissingDataError, datasets.DatasetError,
             scans.ScanFormatError, benchmarks.BenchmarkFileError, estimators.InvalidInputError,
             estimators.DegenerateInputError)  # fmt: skip
@@ -353,7 +350,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.run(args)
     except ModuleNotFoundError as error:
-        extra = EXTRAS.get((error.name or "").split(".")[0])
+        extra = extra_providing((error.name or "").split(".")[0])
         if extra is None:
             raise
         print(f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",
