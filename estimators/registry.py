@@ -77,9 +77,11 @@ class _Registry:
                 continue
             self.add(estimator)
 
-    def names(self, historical: bool = False) -> list[str]:
-        """The sorted names of the estimators that are (historical=True) or are not historical variants."""
-        self._load_entry_points()
+    def names(self, historical: bool = False, entry_points: bool = True) -> list[str]:
+        """The sorted names of the estimators that are (historical=True) or are not historical variants; with
+        entry_points=False only those registered so far, without importing any plugin."""
+        if entry_points:
+            self._load_entry_points()
         return sorted(n for n, e in self._estimators.items() if e.historical == historical)
 
     def get(self, name: str) -> Estimator:
@@ -214,7 +216,9 @@ def get(name: str) -> Estimator:
 def builtin_names() -> list[str]:
     """The sorted names of the estimators this package registers itself (not its peers, plugins or historical
     variants)."""
-    return sorted(n for n in names() if REGISTRY.get(n).origin.startswith(f"{BUILT_IN_PACKAGE}."))
+    # The built-ins register when this package is imported, so no plugin (nor open3d) is loaded to list them.
+    in_tree = REGISTRY.names(entry_points=False)
+    return [n for n in in_tree if REGISTRY.get(n).origin.startswith(f"{BUILT_IN_PACKAGE}.")]
 
 
 def bundled_names() -> list[str]:
