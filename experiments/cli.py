@@ -2,6 +2,7 @@
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -327,15 +328,24 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+_USER_ERRORS = {
+    "config": ("ConfigError",),
+    "atomic": ("OutputFolderError",),
+    "diff": ("UncomparableError",),
+    "executors": ("SchedulerUnreachableError",),
+    "datasets": ("MissingDataError", "DatasetError"),
+    "scans": ("ScanFormatError",),
+    "benchmarks": ("BenchmarkFileError",),
+}
+
+
 def user_errors() -> tuple[type[BaseException], ...]:
     """What a user acts on (a name, a config, a folder, an address, data): a message and exit 2. Anything else is
-    a bug in the code and keeps its traceback (exit 1)."""
-    from . import atomic, benchmarks, config, datasets, diff, executors, scans
-
-    return (UnknownEstimatorError, config.ConfigError, atomic.OutputFolderError, diff.UncomparableError,
-            executors.SchedulerUnreachableError, datasets.MissingDataError, datasets.DatasetError,
-            scans.ScanFormatError, benchmarks.BenchmarkFileError, estimators.InvalidInputError,
-            estimators.DegenerateInputError)  # fmt: skip
+    a bug in the code and keeps its traceback (exit 1). Only a module already imported can have raised its error,
+    so none is imported here: the core install, without pandas, reaches this too."""
+    loaded = {module: sys.modules.get(f"{__package__}.{module}") for module in _USER_ERRORS}
+    own = tuple(getattr(loaded[m], name) for m, names in _USER_ERRORS.items() if loaded[m] for name in names)
+    return (UnknownEstimatorError, estimators.InvalidInputError, estimators.DegenerateInputError, *own)
 
 
 def _terminate(number: int, _frame) -> None:
@@ -348,7 +358,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
-        return args.run(args)
+        status = args.run(args)
+        sys.stdout.flush()  # here, not at exit, so that a reader that stopped early is met below
+        return status
+    except BrokenPipeError:  # the reader stopped early (`rigidbench list | head`): stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except ModuleNotFoundError as error:
         extra = extra_providing((error.name or "").split(".")[0])
         if extra is None:

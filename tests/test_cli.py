@@ -57,6 +57,26 @@ def _fake_distribution(site: Path, name: str, module_source: str, entry_points: 
     (site / f"{name}.py").write_text(textwrap.dedent(module_source))
 
 
+def test_a_user_error_without_pandas_is_a_message_not_a_traceback():
+    # The core install has no pandas: telling a user error from a bug must not import what needs it.
+    code = "import sys; sys.modules['pandas'] = None; from rigidbench.experiments.cli import main; "
+    code += "sys.exit(main(['check', 'arun_svd']))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    assert "did you mean 'arun-svd'" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_reader_that_stopped_early_ends_the_listing_quietly():
+    # `rigidbench list | head -c 0`: the pipe's reading end is closed before anything is written.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    listing = subprocess.run(
+        [Path(sys.executable).with_name("rigidbench"), "list"], stdout=write_end, stderr=subprocess.PIPE, text=True
+    )
+    os.close(write_end)
+    assert listing.returncode == 141 and "Traceback" not in listing.stderr, listing.stderr
+
+
 def test_check_fails_for_a_wrong_plugin(tmp_path):
     _fake_distribution(
         tmp_path,
