@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from .atomic import OutputFolderError, check_writable_folder, read_regular_file
-from .config import Experiment
+from .experiment import Experiment
+from .kinds import KINDS
 
 STORE = ".rigidbench-cells"
 FORMAT = "rigidbench-cell-2"  # 2: with the paths that answered the cell's estimates ("usage")
@@ -142,7 +143,7 @@ class CellStore:
     def __init__(self, out_dir: Path, experiment: Experiment, names: list[str]) -> None:
         sources = estimator_sources(names)
         self.experiment = experiment
-        self.declared = experiment.kind_spec.tables
+        self.declared = KINDS[experiment.kind].tables
         self.identity = {
             "format": FORMAT,
             "experiment": experiment.name,

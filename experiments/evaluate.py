@@ -15,8 +15,9 @@ from rigidbench import estimators
 from rigidbench.estimators.checks import CheckResult, run_checks
 
 from .atomic import check_writable_folder
-from .config import Experiment, load
+from .config import load
 from .datasets import MissingDataError
+from .experiment import Experiment
 from .markdown import table as markdown_table
 from .paths import CONFIG_DIR, RESULTS_DIR
 from .results import UncomparableError, diff_table

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import Experiment
 from .datasets import MissingDataError
+from .experiment import Experiment
+from .kinds import KINDS
 
 CONNECT_TIMEOUT_S = 5
 """How long `--scheduler` waits for the scheduler to answer: a wrong address fails fast, with a named error."""
@@ -47,7 +48,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Pat
     from rigidbench.estimators import backend
 
     with backend.counting() as usage:
-        tables = experiment.kind_spec.run_module().run_cell(experiment, names, key, data_dir)
+        tables = KINDS[experiment.kind].run_module().run_cell(experiment, names, key, data_dir)
     return tables, usage
 
 

@@ -6,41 +6,23 @@ and its section (`kinds.Kind.report_module`). No experiment runs here and no num
 the configs folder without results are listed as missing.
 """
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .atomic import check_writable_folder, publish
-from .config import ConfigError, Experiment, all_configs
+from .config import ConfigError, all_configs
+from .experiment import Experiment
 from .figures import svg_text
 from .kinds import KINDS
 from .markdown import table as markdown_table
 from .models import feeder
 from .paths import CONFIG_DIR
+from .report_context import ReportContext
 from .results import recorded_experiments
 
 REPORT = "report.md"
-
-
-class Context:
-    """The folders a report is written from and into; every section reads its tables through it."""
-
-    def __init__(self, results_dir: Path, paper_dir: Path):
-        self.results_dir, self.paper_dir = Path(results_dir), Path(paper_dir)
-
-    def csv(self, name: str) -> pd.DataFrame:
-        return pd.read_csv(self.results_dir / name)
-
-    def link(self, name: str) -> str:
-        """A link to a figure (written beside the report) or to a file of the results folder, as the repository
-        lays them out (paper/ beside results/): the same text wherever the report is written."""
-        return name if name.endswith(".svg") else f"../{self.results_dir.resolve().name}/{name}"
-
-    def provenance(self, name: str) -> dict | None:
-        path = self.results_dir / f"{name}.provenance.json"
-        return json.loads(path.read_text()) if path.is_file() else None
 
 
 def experiments_in(results_dir: Path) -> list[Experiment]:
@@ -52,7 +34,7 @@ def experiments_in(results_dir: Path) -> list[Experiment]:
     return sorted(found, key=lambda e: (order.index(e.kind), e.name))
 
 
-def feeder_section(ctx: Context) -> str:
+def feeder_section(ctx: ReportContext) -> str:
     model = feeder()
     size = " x ".join(f"{v:g}" for v in np.ptp(model.vertices, axis=0))
     return "\n".join(
@@ -71,7 +53,7 @@ def feeder_section(ctx: Context) -> str:
     )
 
 
-def benchmarks_section(ctx: Context) -> str:
+def benchmarks_section(ctx: ReportContext) -> str:
     from . import benchmarks
 
     path = ctx.results_dir / "benchmarks.json"
@@ -96,20 +78,20 @@ def benchmarks_section(ctx: Context) -> str:
     )
 
 
-def which_estimator_section(ctx: Context, experiments: list[Experiment]) -> str:
+def which_estimator_section(ctx: ReportContext, experiments: list[Experiment]) -> str:
     """One table from every experiment's own summary rows (and the benchmarks), each with its evidence."""
     from . import benchmarks
 
     rows = benchmarks.summary_rows(ctx.results_dir / "benchmarks.json")
     for experiment in experiments:
-        rows += experiment.kind_spec.report_module().summary(ctx, experiment)
+        rows += KINDS[experiment.kind].report_module().summary(ctx, experiment)
     if not rows:
         return ""
     frame = pd.DataFrame(rows, columns=["situation", "use", "evidence (from the results above)"])
     return "\n".join(["## Which estimator when", "", markdown_table(frame), ""])
 
 
-def environment_section(ctx: Context, experiments: list[Experiment]) -> str:
+def environment_section(ctx: ReportContext, experiments: list[Experiment]) -> str:
     """Where the result sets were made: each fact once when every set shares it, else every distinct value with
     the sets that have it, so that a report mixing commits or machines says so."""
     records = {e.name: ctx.provenance(e.name) for e in experiments}
@@ -218,12 +200,12 @@ REPORT_HEAD = [
 ]
 
 
-def render(ctx: Context, experiments: list[Experiment], config_dir: Path | None = CONFIG_DIR,
+def render(ctx: ReportContext, experiments: list[Experiment], config_dir: Path | None = CONFIG_DIR,
            head: list[str] = REPORT_HEAD) -> str:  # fmt: skip
     """The report: `head`, then a section per experiment and the summaries (configs without results are listed
     unless `config_dir` is None)."""
     sections = [feeder_section(ctx)]
-    sections += [e.kind_spec.report_module().section(ctx, e) for e in experiments]
+    sections += [KINDS[e.kind].report_module().section(ctx, e) for e in experiments]
     sections += [_missing(config_dir, experiments) if config_dir else "", which_estimator_section(ctx, experiments)]
     sections += [benchmarks_section(ctx), environment_section(ctx, experiments)]
     return "\n".join(head) + "\n" + "\n".join(s for s in sections if s)
@@ -238,13 +220,13 @@ def write_report(
 ) -> list[Path]:
     """Write the report (`out`, default paper_dir/report.md) and every figure beside it, as one set."""
     out = Path(out) if out is not None else Path(paper_dir) / REPORT
-    ctx = Context(results_dir, out.parent)
+    ctx = ReportContext(results_dir, out.parent)
     experiments = experiments_in(results_dir)
     figures = [experiment.figure for experiment in experiments if experiment.figure]
     check_writable_folder(out.parent, [*figures, out.name], what=f"the report's folder (for {out.name})")
     files = {}
     for experiment in experiments:
         if experiment.figure:
-            files[experiment.figure] = svg_text(experiment.kind_spec.report_module().figure(ctx, experiment))
+            files[experiment.figure] = svg_text(KINDS[experiment.kind].report_module().figure(ctx, experiment))
     files[out.name] = render(ctx, experiments, config_dir, head)
     return publish(out.parent, files)

@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 
 from .cellstore import Usage, code_sha256, estimator_sources
-from .config import Experiment, Output, build_experiment
+from .config import build_experiment
+from .experiment import Experiment, Output
 from .paths import PAPER_DIR, RESULTS_DIR
 
 PACKAGES = ("rigidbench", "numpy", "scipy", "numba", "pandas", "matplotlib", "open3d-cpu", "kiss-icp")

@@ -13,9 +13,11 @@ from rigidbench.estimators.registry import historical_names
 
 from .atomic import check_writable_folder, publish
 from .cellstore import CellStore, Usage, column_problem, round_trip
-from .config import ConfigError, Experiment, all_configs
+from .config import ConfigError, all_configs
 from .datasets import MissingDataError
 from .executors import InProcess, OnDask
+from .experiment import Experiment
+from .kinds import KINDS
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 from .results import csv_text, provenance_name, published_by_this_code, result_set
 
@@ -64,7 +66,7 @@ def tables(
     finish in), each with exactly the columns its kind declares. Each finished cell goes into `store` at once;
     with `resume`, the cells the store holds are not run again. `usage` is given every cell's count of the
     problems each path answered, per estimator."""
-    kind = experiment.kind_spec
+    kind = KINDS[experiment.kind]
     keys = kind.run_module().cells(experiment, names)
     executor = executor or InProcess()
     counts = counts if counts is not None else CellCounts()
@@ -140,7 +142,7 @@ def run(
     _say_which_kernels_are_unchecked(names)
     if resume and published_by_this_code(out_dir, experiment):
         if counts is not None:
-            counts.resumed += len(experiment.kind_spec.run_module().cells(experiment, names))
+            counts.resumed += len(KINDS[experiment.kind].run_module().cells(experiment, names))
         return []  # the whole set is there already
     usage: Usage = {}
     results = tables(experiment, names, data_dir, executor, store, resume, counts, usage)

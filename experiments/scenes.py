@@ -4,7 +4,7 @@ import numpy as np
 
 from rigidbench.estimators.geometry import apply, homogeneous, rotation_about
 
-from .config import Experiment
+from .experiment import Experiment
 from .models import Polyhedron, feeder
 from .shared_settings import Motion, Scene
 

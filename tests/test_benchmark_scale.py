@@ -5,6 +5,7 @@ import json
 from rigidbench.experiments import benchmarks, report
 from rigidbench.experiments.benchmarks import Subject
 from rigidbench.experiments.cli import main
+from rigidbench.experiments.report_context import ReportContext
 
 
 def _bench(scenario, n, subject, median, problems=1, **info):
@@ -67,7 +68,7 @@ def test_tables_that_differ_are_named(tmp_path):
 
 def test_the_report_gets_one_line_from_the_slim_json(tmp_path):
     _rendered(tmp_path, _document(IN_PROCESS, ON_DASK))
-    section = report.benchmarks_section(report.Context(tmp_path, tmp_path / "paper"))
+    section = report.benchmarks_section(ReportContext(tmp_path, tmp_path / "paper"))
     assert "2 local Dask workers ran it in 10.0 s against 16.0 s in-process, a 1.60x speed-up on 2 logical" in section
     assert "gives 1.60x with the one-time work repeated on every worker" in section
 
@@ -76,7 +77,7 @@ def test_no_scale_runs_no_section(tmp_path):
     text = _rendered(tmp_path, _document())
     assert "Scale" not in text
     assert benchmarks.scale_summary(tmp_path / "benchmarks.json") == ""
-    assert "Scale" not in report.benchmarks_section(report.Context(tmp_path, tmp_path / "paper"))
+    assert "Scale" not in report.benchmarks_section(ReportContext(tmp_path, tmp_path / "paper"))
 
 
 def test_in_process_alone_has_no_speed_up(tmp_path):

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from rigidbench.experiments.config import CONFIG_DIR, ConfigError, Tolerance, all_configs, load
+from rigidbench.experiments.kinds import KINDS
 
 TABLE3 = (CONFIG_DIR / "table3.toml").read_text()
 
@@ -206,7 +207,7 @@ def test_overrides_are_validated_like_the_file(tmp_path):
 def test_every_shipped_config_names_only_columns_its_tables_have():
     for experiment in all_configs():
         for role, output in experiment.outputs.items():
-            assert output.columns_named() <= set(experiment.kind_spec.tables[role]), (experiment.name, role)
+            assert output.columns_named() <= set(KINDS[experiment.kind].tables[role]), (experiment.name, role)
 
 
 def test_a_config_carries_only_its_kinds_settings(tmp_path):

@@ -27,6 +27,7 @@ from rigidbench.experiments.cli import main, parser
 from rigidbench.experiments.config import CONFIG_DIR, Experiment
 from rigidbench.experiments.datasets import MissingDataError
 from rigidbench.experiments.executors import InProcess, dask_executor
+from rigidbench.experiments.kinds import KINDS
 
 BIN = Path(sys.executable).parent
 RIGIDBENCH, DASK = BIN / "rigidbench", BIN / "dask"
@@ -345,7 +346,7 @@ def test_an_in_process_run_does_not_import_dask(tmp_path):
 def test_a_failing_cell_is_named_and_the_others_are_kept(monkeypatch, capsys, tmp_path):
     estimators, failing = ["dq", "arun-svd"], (10,)
     experiment = config.load(TABLE3, overrides={"estimators": estimators})
-    module = experiment.kind_spec.run_module()
+    module = KINDS[experiment.kind].run_module()
     run_cell = module.run_cell
 
     def fails_at_size_10(experiment, names, key, data_dir=None):

@@ -24,6 +24,7 @@ from rigidbench.experiments import atomic, config, runner
 from rigidbench.experiments.cellstore import STORE, CellFormatError, CellStore, round_trip
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR
+from rigidbench.experiments.kinds import KINDS
 from rigidbench.experiments.results import published_by_this_code
 
 NAMES = ["dq", "arun-svd"]
@@ -103,7 +104,7 @@ def _hostile(tmp_path: Path) -> Hostile:
     (outside / "abs-victim").write_text("precious\n")
     (outside / "secret.csv").write_text("precious\n")
     store = CellStore(out, experiment, NAMES)
-    for key in experiment.kind_spec.run_module().cells(experiment, NAMES):
+    for key in KINDS[experiment.kind].run_module().cells(experiment, NAMES):
         cell = store._path(key)
         cell.parent.mkdir(parents=True, exist_ok=True)
         cell.write_bytes(pickle.dumps(Gadget(marker)))
@@ -346,7 +347,7 @@ def test_a_stored_cell_that_does_not_belong_to_the_run_is_recomputed(damage, fre
 
 
 def _cell_count(experiment) -> int:
-    return len(experiment.kind_spec.run_module().cells(experiment, NAMES))
+    return len(KINDS[experiment.kind].run_module().cells(experiment, NAMES))
 
 
 def _another_dq_version(monkeypatch) -> None:

@@ -13,11 +13,12 @@ from rigidbench import estimators
 from rigidbench.experiments import runner
 from rigidbench.experiments.config import CONFIG_DIR, Experiment, load
 from rigidbench.experiments.figures import svg_text
+from rigidbench.experiments.kinds import KINDS
 from rigidbench.experiments.kinds.mixed import report as mixed_report
 from rigidbench.experiments.kinds.mixed.run import _paired_row, wilcoxon_p
 from rigidbench.experiments.kinds.noise import PREDICTED_STATISTICS, prediction
 from rigidbench.experiments.kinds.noise.run import run_cell
-from rigidbench.experiments.report import Context
+from rigidbench.experiments.report_context import ReportContext
 
 SMALL = {
     "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},
@@ -51,8 +52,8 @@ def section_of(folder: Path, name: str, edit=None) -> str:
             edit(role, table)
             table.to_csv(copy / output.file, index=False)
         folder = copy
-    module = experiment.kind_spec.report_module()
-    ctx = Context(folder, folder / "paper")
+    module = KINDS[experiment.kind].report_module()
+    ctx = ReportContext(folder, folder / "paper")
     assert svg_text(module.figure(ctx, experiment)).startswith("<?xml")  # draws from the same tables
     return module.section(ctx, experiment)
 
@@ -240,7 +241,7 @@ def test_mixed_verdicts_follow_refusals_and_the_prediction(results):
 
 def test_the_likelihood_weight_is_drawn(results):
     experiment = small("mixed")
-    figure = experiment.kind_spec.report_module().figure(Context(results, results / "paper"), experiment)
+    figure = KINDS[experiment.kind].report_module().figure(ReportContext(results, results / "paper"), experiment)
     labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
     svg_text(figure)  # closes it
     assert "likelihood weight 10000" in labels

@@ -12,7 +12,8 @@ import pytest
 from rigidbench.experiments import results, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, load
-from rigidbench.experiments.report import Context, environment_section
+from rigidbench.experiments.report import environment_section
+from rigidbench.experiments.report_context import ReportContext
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"sizes": [5], "estimators": ["dq", "arun-svd"], "trials": {"point_sets": 2, "noise_draws": 2}}
@@ -177,7 +178,7 @@ def _environment(folder: Path, records: dict[str, dict]) -> str:
     for name, record in records.items():
         (folder / f"{name}.provenance.json").write_text(json.dumps(record))
     # The section reads only each experiment's name; its provenance comes from the folder.
-    return environment_section(Context(folder, folder), [SimpleNamespace(name=name) for name in records])
+    return environment_section(ReportContext(folder, folder), [SimpleNamespace(name=name) for name in records])
 
 
 def test_the_report_names_the_commit_cpu_and_blas(tmp_path):

@@ -63,6 +63,6 @@ KIND = Kind(
             "other_errors",
         ),
     },
-    draws_figure=True,
+    order=70,
     package=__name__,
 )

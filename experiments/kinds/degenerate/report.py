@@ -2,9 +2,10 @@
 
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 
 
 def _outcome_cell(row: pd.Series) -> str:
@@ -15,7 +16,7 @@ def _outcome_cell(row: pd.Series) -> str:
     return ", ".join(parts)
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """What each estimator returns at and near the degenerate limits, guarded and raw."""
     study = experiment.settings.degenerate_study
     table = ctx.csv(experiment.outputs["outcomes"].file)
@@ -157,11 +158,11 @@ def draw(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     return draw(ctx.csv(experiment.outputs["outcomes"].file))
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     outcomes = ctx.csv(experiment.outputs["outcomes"].file)
     guarded = outcomes[(outcomes["mode"] == "guarded") & (outcomes.case == "nearly-collinear") & (outcomes.noise == 0)]
     solved = guarded[guarded.correct == guarded.trials].groupby("estimator").closeness.min()

@@ -24,7 +24,7 @@ from rigidbench.estimators.conditioning import MAX_IMPRECISION
 from rigidbench.estimators.geometry import apply, cost, rotation_error_deg
 
 from ... import scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...paper_values import PUBLISHED_DIR
 
 OUTCOMES = ("correct", "optimal", "reflection", "wrong", "DegenerateInputError", "other error")

@@ -39,6 +39,6 @@ KIND = Kind(
             *(f"ratio_{p}_{end}" for p in PARAMETERS for end in ("low", "high")),
         ),
     },
-    draws_figure=False,
+    order=40,
     package=__name__,
 )

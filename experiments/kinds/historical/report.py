@@ -4,9 +4,10 @@ column's pattern, with each condition computed from the result file."""
 import pandas as pd
 
 from ... import paper_values
-from ...config import Experiment
+from ...experiment import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ..montecarlo import PARAMETERS
 from ..montecarlo.report import LABELS
 
@@ -32,7 +33,7 @@ def pattern(sd: pd.DataFrame, estimator: str, sizes: list[int]) -> dict[str, obj
             "reproduces": equal_theta and y_largest == len(sizes) and inside == cells}  # fmt: skip
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     settings = experiment.settings
     sd = ctx.csv(experiment.outputs["sd"].file)
     reference = settings.historical.reference
@@ -123,9 +124,5 @@ def verdicts(patterns: dict[str, dict]) -> list[str]:
     ]
 
 
-def figure(ctx, experiment: Experiment) -> None:
-    return None
-
-
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     return []

@@ -3,7 +3,7 @@ with its interval and its ratio to the reference's on paired resamplings."""
 
 import numpy as np
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...trials import estimate_each, failure_summary
 from ..montecarlo import PARAMETERS
 from ..montecarlo.run import bootstrap_rng, protocol_draws

@@ -79,6 +79,6 @@ KIND = Kind(
             "other_median",
         ),
     },
-    draws_figure=True,
+    order=80,
     package=__name__,
 )

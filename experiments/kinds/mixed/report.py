@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import g
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG
 from ..noise.report import CHANCE, departing, within
 from . import MixedStudy
@@ -24,7 +25,7 @@ GAIN, AGAINST, SAME_COST = "directions against points only", "joint against sepa
 CELL = ["n_points", "n_directions"]
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """The paper's own setting: points and directions, joint against separate, over the direction weight."""
     settings = experiment.settings
     study = settings.mixed_study
@@ -306,13 +307,13 @@ def draw(table: pd.DataFrame, likelihood: float, confidence: float) -> plt.Figur
     return figure
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     settings = experiment.settings
     likelihood = MixedStudy.likelihood_weight(settings.noise.sigma, settings.mixed_study.direction_sigma)
     return draw(ctx.csv(experiment.outputs["errors"].file), likelihood, settings.mixed_study.confidence)
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     """The use the data support at the likelihood weight: the joint solve when it beats both alternatives in every
     cell, in rotation."""
     settings = experiment.settings

@@ -14,7 +14,7 @@ from rigidbench import estimators
 from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import scenes, trials
-from ...config import Experiment
+from ...experiment import Experiment
 from ...stats import SAME_TO_ROUNDING_DEG, paired_difference
 from ..noise import prediction
 from . import MixedStudy

@@ -101,6 +101,6 @@ KIND = Kind(
         ),
         "seeds": ("n_points", "parameter", "estimator", "seeds", "value", "mean", "sd", "low", "high"),
     },
-    draws_figure=True,
+    order=10,
     package=__name__,
 )

@@ -6,11 +6,12 @@ import pandas as pd
 from matplotlib.ticker import NullFormatter
 
 from ... import paper_values
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import number
 from ...markdown import table as markdown_table
 from ...models import feeder
+from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG, holm
 from . import PARAMETERS
 
@@ -29,7 +30,7 @@ STATED = {"aggregation": "mean_sd_ddof1", "origin": "corner", "sampling": "witho
 METHODS = {"DQ": REGENERATED, "SVD": "arun-svd"}  # the published column and the estimator regenerating it
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """The paper's Table 3 regenerated beside the published values, and what reproduces."""
     settings = experiment.settings
     sd = ctx.csv(experiment.outputs["sd"].file)
@@ -448,7 +449,7 @@ def _rotation(sd: pd.DataFrame, ranges: pd.DataFrame, shown: str, experiment: Ex
     return lines
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     """Standard deviation against N (log-log), one panel per parameter: the regenerated values with intervals,
     the first-order prediction and the limit as lines, the published SVD and DQ values as markers."""
     sd = ctx.csv(experiment.outputs["sd"].file)
@@ -480,5 +481,5 @@ def figure(ctx, experiment: Experiment) -> plt.Figure:
     return fig
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     return []

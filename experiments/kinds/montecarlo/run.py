@@ -8,7 +8,7 @@ from rigidbench import estimators
 from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...stats import holm
 from . import PARAMETERS
 from .statistics import (

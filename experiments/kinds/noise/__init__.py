@@ -92,6 +92,6 @@ KIND = Kind(
             "max_estimate_difference_deg",
         ),
     },
-    draws_figure=True,
+    order=60,
     package=__name__,
 )

@@ -9,10 +9,11 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import g
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG
 
 CHANCE = 0.99
@@ -23,7 +24,7 @@ binomial; the bound is its quantile at CHANCE shared by every level and both met
 prediction is called departing somewhere with probability at most 1 - CHANCE."""
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """When does the estimator matter under noise, and how well does first order predict the error."""
     settings = experiment.settings
     study = settings.noise_study
@@ -296,14 +297,14 @@ def _paired_panel(ax: plt.Axes, pairs: pd.DataFrame, cell: pd.DataFrame, margin:
     ax.set_ylim(-extent, extent)
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     study = experiment.settings.noise_study
     errors, paired = ctx.csv(experiment.outputs["errors"].file), ctx.csv(experiment.outputs["paired"].file)
     reference = paired.reference.iloc[0] if len(paired) else study.reference
     return draw(errors, paired, reference, study.equivalence_margin)
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     study = experiment.settings.noise_study
     errors = ctx.csv(experiment.outputs["errors"].file)
     paired = ctx.csv(experiment.outputs["paired"].file)

@@ -10,7 +10,7 @@ import numpy as np
 from rigidbench.estimators.geometry import apply, rotation_error_deg
 
 from ... import scenes, trials
-from ...config import Experiment
+from ...experiment import Experiment
 from ...stats import SAME_TO_ROUNDING_DEG, paired_difference
 from . import prediction
 

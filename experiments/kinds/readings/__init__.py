@@ -113,6 +113,6 @@ KIND = Kind(
             "ks_p",
         ),
     },
-    draws_figure=False,
+    order=20,
     package=__name__,
 )

@@ -4,9 +4,10 @@ the result files."""
 
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ..montecarlo.report import LABELS, NOT_ATTAINABLE
 from . import AGGREGATIONS, METHODS, ORIGINS, SAMPLINGS, STATED
 
@@ -31,7 +32,7 @@ def reading_label(aggregation: str, origin: str, sampling: str) -> str:
     return f"`{aggregation}` / `{origin}` / `{sampling}`"
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     study, trials = experiment.settings.readings, experiment.settings.trials
     cells = ctx.csv(experiment.outputs["cells"].file)
     columns = ctx.csv(experiment.outputs["columns"].file)
@@ -275,9 +276,5 @@ def _limits_table(limits: pd.DataFrame) -> pd.DataFrame:
     return wide
 
 
-def figure(ctx, experiment: Experiment) -> None:
-    return None
-
-
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     return []

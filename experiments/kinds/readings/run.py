@@ -15,7 +15,7 @@ from scipy import stats
 from rigidbench import estimators
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...stats import holm
 from ..montecarlo import PARAMETERS
 from ..montecarlo.statistics import (

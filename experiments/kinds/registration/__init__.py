@@ -73,6 +73,6 @@ KIND = Kind(
         ),
         "history": ("pair", "frontend", "estimator", "iteration", "pairs", "rotation_error_deg", "translation_error"),
     },
-    draws_figure=True,
+    order=90,
     package=__name__,
 )

@@ -3,10 +3,11 @@
 import numpy as np
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import g
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG
 from . import OWN_KISS_ICP
 
@@ -14,7 +15,7 @@ TITLES = {"synthetic": "synthetic partial views of the Feeder", "stanford-bunny"
           "small-gicp": "LiDAR pair (small_gicp)", "3dmatch-demo": "3DMatch demo pair"}  # fmt: skip
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """ICP with every estimator in every front-end on one dataset: success table and what the runs show."""
     study = experiment.settings.registration
     runs = ctx.csv(experiment.outputs["runs"].file)
@@ -150,11 +151,11 @@ def draw(table: pd.DataFrame) -> plt.Figure:
 # Figures by experiment kind (config.KINDS_WITH_FIGURES); each takes the experiment's tables by role.
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     return draw(ctx.csv(experiment.outputs["history"].file))
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     runs = ctx.csv(experiment.outputs["runs"].file)
     if runs.pair.nunique() < 2:
         return []

@@ -12,8 +12,8 @@ from rigidbench.estimators import EstimatorError
 from rigidbench.estimators.geometry import apply, homogeneous, pose_errors, rotation_about
 
 from ... import datasets, frontends, scenes
-from ...config import Experiment
 from ...datasets import ScanPair
+from ...experiment import Experiment
 from ...frontends.kiss import kiss_icp_own
 from . import OWN_KISS_ICP
 

@@ -68,6 +68,6 @@ KIND = Kind(
             "sizes",
         ),
     },
-    draws_figure=False,
+    order=30,
     package=__name__,
 )

@@ -3,16 +3,17 @@ stand-in reproduces, and which none does, computed from the result files."""
 
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...markdown import number
 from ...markdown import table as markdown_table
+from ...report_context import ReportContext
 from ..montecarlo.report import LABELS
 from ..montecarlo.statistics import CONFIDENCE
 
 GROUPED = ("random", "surface")  # many shapes each: one row per group, with ranges
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     settings = experiment.settings
     study = settings.sensitivity
     features = ctx.csv(experiment.outputs["features"].file)
@@ -113,9 +114,5 @@ def _never_consistent(levels: pd.DataFrame) -> pd.DataFrame:
     return grouped[~grouped.any_consistent].reset_index()
 
 
-def figure(ctx, experiment: Experiment) -> None:
-    return None
-
-
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     return []

@@ -6,7 +6,7 @@ from itertools import permutations, product
 import numpy as np
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ..montecarlo import PARAMETERS
 from ..montecarlo.statistics import CONFIDENCE, predicted_set_sd
 

@@ -80,6 +80,6 @@ KIND = Kind(
             "blocks",
         ),
     },
-    draws_figure=True,
+    order=50,
     package=__name__,
 )

@@ -24,10 +24,11 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...figures import plt
 from ...markdown import table as markdown_table
 from ...paper_values import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
+from ...report_context import ReportContext
 
 PER_SAMPLE_SHARE = 0.9
 """The slope is taken over the sizes where the per-sample part of the affine fit over all sizes (time = fixed + per
@@ -260,7 +261,7 @@ def _paper_per_ours(a: Assessed) -> str:
     return f"{PAPER_SECONDS_PER_SAMPLE / a.per_sample.value:,.0f}" if a.per_sample and a.per_sample.value > 0 else "-"
 
 
-def section(ctx, experiment: Experiment) -> str:
+def section(ctx: ReportContext, experiment: Experiment) -> str:
     """Fig. 4 regenerated: times with intervals, the slope where the per-sample cost dominates, the paper's range,
     the per-sample comparison with the paper, and the gap to the benchmarks at the largest size."""
     table = ctx.csv(experiment.outputs["timing"].file)
@@ -408,7 +409,7 @@ def _per_sample_sentence(dq: Assessed | None) -> str:
     )
 
 
-def _conditions(ctx, experiment: Experiment) -> pd.DataFrame | None:
+def _conditions(ctx: ReportContext, experiment: Experiment) -> pd.DataFrame | None:
     output = experiment.outputs.get("conditions")
     return ctx.csv(output.file) if output is not None else None
 
@@ -507,9 +508,9 @@ def draw(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-def figure(ctx, experiment: Experiment) -> plt.Figure:
+def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     return draw(ctx.csv(experiment.outputs["timing"].file))
 
 
-def summary(ctx, experiment: Experiment) -> list[list[str]]:
+def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     return []

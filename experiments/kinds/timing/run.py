@@ -29,7 +29,7 @@ from threadpoolctl import threadpool_limits
 from rigidbench import estimators
 
 from ... import scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...stats import median_interval
 
 
