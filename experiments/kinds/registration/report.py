@@ -148,9 +148,6 @@ def draw(table: pd.DataFrame) -> plt.Figure:
     return figure
 
 
-# Figures by experiment kind (config.KINDS_WITH_FIGURES); each takes the experiment's tables by role.
-
-
 def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     return draw(ctx.csv(experiment.outputs["history"].file))
 
