@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 
 from .cellstore import Usage, code_sha256, estimator_sources
-from .config import Experiment
 from .distribution import recorded_packages
+from .experiment import Experiment
 from .paths import PAPER_DIR, RESULTS_DIR
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,7 +4,7 @@ bootstrap's stream, the same for every experiment that follows the protocol with
 import numpy as np
 
 from .. import scenes
-from ..config import Experiment
+from ..experiment import Experiment
 
 BOOTSTRAP_STREAM = 1  # the bootstrap's generator: (seed, N, 1), apart from the draws' (seed, N)
 

@@ -3,7 +3,7 @@ with its interval and its ratio to the reference's on paired resamplings."""
 
 import numpy as np
 
-from ...config import Experiment
+from ...experiment import Experiment
 from ...table3.draws import bootstrap_rng, protocol_draws
 from ...table3.protocol import PARAMETERS
 from ...table3.statistics import (

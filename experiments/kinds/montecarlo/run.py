@@ -8,7 +8,7 @@ from rigidbench import estimators
 from rigidbench.estimators.geometry import rotation_error_deg
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...table3.draws import bootstrap_rng, protocol_draws
 from ...table3.limits import probability_mean_sd_at_most, protocol_limits, with_holm
 from ...table3.prediction import (

@@ -15,7 +15,7 @@ from scipy import stats
 from rigidbench import estimators
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...table3.draws import distinct_vertex_sets
 from ...table3.features import theta_fall
 from ...table3.limits import probability_mean_sd_at_most, protocol_limits, with_holm

@@ -6,7 +6,7 @@ from itertools import permutations, product
 import numpy as np
 
 from ... import paper_values, scenes
-from ...config import Experiment
+from ...experiment import Experiment
 from ...table3.draws import distinct_vertex_sets
 from ...table3.features import SCALING_SIZES, theta_fall
 from ...table3.origins import box_origins
