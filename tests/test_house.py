@@ -75,9 +75,10 @@ def _module_name(path: Path) -> str:
     return ".".join(("rigidbench.experiments", *(parts[:-1] if parts[-1] == "__init__" else parts)))
 
 
-def imported_modules(source: str, module: str, is_package: bool) -> set[str]:
+def imported_modules(source: str, module: str, is_package: bool, known: frozenset[str] | None = None) -> set[str]:
     """Every module an import statement of `source` (the text of `module`) can load, relative imports resolved:
-    `from a import b` may load a and a.b."""
+    `from a import b` may load a and a.b. Given `known` (the suite's modules), the one module each name is taken
+    from: a.b where that is a module, else a."""
     package = module if is_package else module.rpartition(".")[0]
     out = set()
     for node in ast.walk(ast.parse(source)):
@@ -86,8 +87,73 @@ def imported_modules(source: str, module: str, is_package: bool) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
             target = ".".join([*base, *([node.module] if node.module else [])])
-            out |= {target, *(f"{target}.{alias.name}" for alias in node.names)}
+            names = {f"{target}.{alias.name}" for alias in node.names}
+            out |= {target, *names} if known is None else {n if n in known else target for n in names}
     return out
+
+
+def _suite_modules() -> dict[str, Path]:
+    """Every module of both packages by its import name."""
+    modules = {}
+    for folder in ("estimators", "experiments"):
+        for path in (ROOT / folder).rglob("*.py"):
+            parts = path.relative_to(ROOT / folder).with_suffix("").parts
+            modules[".".join(("rigidbench", folder, *(parts[:-1] if parts[-1] == "__init__" else parts)))] = path
+    return modules
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one node (Tarjan's algorithm, without recursion)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        work = [(root, iter(sorted(graph[root])))]
+        while work:
+            node, successors = work[-1]
+            for successor in successors:
+                if successor not in index:
+                    index[successor] = low[successor] = len(index)
+                    stack.append(successor)
+                    on_stack.add(successor)
+                    work.append((successor, iter(sorted(graph[successor]))))
+                    break
+                if successor in on_stack:
+                    low[node] = min(low[node], index[successor])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    component = [stack.pop()]
+                    while component[-1] != node:
+                        component.append(stack.pop())
+                    on_stack.difference_update(component)
+                    if len(component) > 1:
+                        found.append(sorted(component))
+    return found
+
+
+def test_the_circle_finder_finds_circles():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a", "e"}, "e": {"d"}, "f": set()}
+    assert sorted(circles(graph)) == [["a", "b", "c"], ["d", "e"]]
+    assert circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_modules_import_each_other_without_a_circle():
+    # Without a circle the house draws as floors, every arrow pointing down: each module reads from those below.
+    # Lazy imports inside functions count too; an importlib call by name (kinds, entry points) is no arrow.
+    modules = _suite_modules()
+    known = frozenset(modules)
+    graph = {
+        name: imported_modules(path.read_text(), name, path.name == "__init__.py", known) & known - {name}
+        for name, path in modules.items()
+    }
+    assert len(graph) > 90 and sum(map(len, graph.values())) > 300  # the reader found the imports
+    assert circles(graph) == []
 
 
 KIND_PACKAGES = frozenset(p.parent.name for p in (EXPERIMENTS / "kinds").glob("*/__init__.py"))
