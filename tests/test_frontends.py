@@ -10,7 +10,8 @@ from rigidbench.estimators.registry import bundled_names
 from rigidbench.experiments import datasets, frontends
 from rigidbench.experiments.config import load
 from rigidbench.experiments.frontends import CorrespondenceError
-from rigidbench.experiments.kinds.registration.run import perturbed_start, synthetic_pair
+from rigidbench.experiments.kinds.registration import VARIANTS, RegistrationStudy
+from rigidbench.experiments.kinds.registration.run import _frontend_options, perturbed_start, synthetic_pair
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -343,3 +344,13 @@ def test_kiss_icp_own_refuses_a_bad_init_before_kiss_icp_sees_it(small_pair, cas
         kiss_icp_own(pair.source, pair.target, init, voxel=8.0)
     with pytest.raises(InvalidInputError, match="max_iterations must be an integer >= 1"):
         kiss_icp_own(pair.source, pair.target, np.eye(4), max_iterations=0, voxel=8.0)
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_front_end_variant_makes_its_front_end_with_the_study_settings(variant):
+    study = RegistrationStudy(voxel=0.01, gate=0.1, feature_voxel=0.02)
+    name, options = _frontend_options(study, variant, seed=7)
+    made = frontends.make(name, **options)
+    assert name in frontends.names() and made.name == name
+    assert ("seed" in options) == VARIANTS[variant].seeded and ("gate" in options) == VARIANTS[variant].gated
+    assert ("feature_voxel" in options) == VARIANTS[variant].global_start

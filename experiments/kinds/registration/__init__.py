@@ -11,12 +11,34 @@ OWN_KISS_ICP = "kiss-icp (own registration)"
 
 
 @dataclass(frozen=True)
+class Variant:
+    """A front-end as a study names it: the front-end (`frontends.FRONTENDS`), the options that make it this
+    variant, and which of the study's settings it takes."""
+
+    frontend: str
+    options: tuple[tuple[str, object], ...] = ()
+    seeded: bool = True  # it draws random numbers (sampling, RANSAC), so it takes the experiment's seed
+    gated: bool = True  # it takes the study's initial pair gate
+    global_start: bool = False  # it starts from the identity through global registration, with the feature voxel
+
+
+VARIANTS = {
+    "kdtree": Variant("kdtree"),
+    "kdtree+normals": Variant("kdtree", (("normals", True),)),
+    "open3d": Variant("open3d"),
+    "open3d+global": Variant("open3d", (("global_registration", True),), global_start=True),
+    "kiss-icp": Variant("kiss-icp", seeded=False, gated=False),  # kiss-icp draws no random numbers
+}
+"""Every front-end variant a config may name: the one table the config check, the run and the report read."""
+
+
+@dataclass(frozen=True)
 class RegistrationStudy:
     """Every estimator inside every ICP front-end on scan pairs, from a perturbed or a global start."""
 
     dataset: Literal["stanford-bunny", "small-gicp", "3dmatch-demo", "synthetic"] = "synthetic"
     pairs: list[str] = field(default_factory=list)  # bunny pairs as "target<-source"
-    frontends: list[Literal["kdtree", "kdtree+normals", "open3d", "open3d+global", "kiss-icp"]] = field(
+    frontends: list[Literal[tuple(VARIANTS)]] = field(  # type: ignore[valid-type]  # the table's names
         default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp"]
     )
     kiss_icp_own: bool = True  # also kiss-icp's own registration, as a peer

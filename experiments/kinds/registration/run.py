@@ -15,7 +15,7 @@ from ... import datasets, frontends, scenes
 from ...datasets import ScanPair
 from ...experiment import Experiment
 from ...frontends.kiss import kiss_icp_own
-from . import OWN_KISS_ICP
+from . import OWN_KISS_ICP, VARIANTS
 
 
 def synthetic_pair(experiment: Experiment) -> ScanPair:
@@ -59,19 +59,16 @@ def perturbed_start(experiment: Experiment, pair: ScanPair, index: int) -> np.nd
 
 
 def _frontend_options(study, variant: str, seed: int) -> tuple[str, dict]:
-    name = variant.split("+")[0]
-    options = {} if name == "kiss-icp" else {"seed": seed}  # kiss-icp draws no random numbers
+    chosen = VARIANTS[variant]
+    options = {"seed": seed} if chosen.seeded else {}
     if study.voxel:
         options["voxel"] = study.voxel
-    if study.gate and name in ("kdtree", "open3d"):
+    if study.gate and chosen.gated:
         options["gate"] = study.gate
-    if variant == "kdtree+normals":
-        options["normals"] = True
-    if variant == "open3d+global":
-        options["global_registration"] = True
-        if study.feature_voxel:
-            options["feature_voxel"] = study.feature_voxel
-    return name, options
+    options.update(chosen.options)
+    if chosen.global_start and study.feature_voxel:
+        options["feature_voxel"] = study.feature_voxel
+    return chosen.frontend, options
 
 
 def _errors(T: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -120,7 +117,7 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
                 pair.target,
                 estimator=name,
                 frontend=frontend,
-                init=None if variant == "open3d+global" else start,
+                init=None if VARIANTS[variant].global_start else start,
                 max_iterations=study.max_iterations,
                 tolerance=study.tolerance,
                 **options,
