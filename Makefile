@@ -24,8 +24,8 @@ lock:
 	bash scripts/lock.sh
 
 lint: setup
-	$(BIN)/ruff check estimators experiments tests examples
-	$(BIN)/ruff format --check estimators experiments tests examples
+	$(BIN)/ruff check estimators experiments tests examples scripts
+	$(BIN)/ruff format --check estimators experiments tests examples scripts
 
 test: setup lint
 	$(BIN)/python -m pytest

@@ -18,8 +18,17 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent
 RECORD = PACKAGE / "compiled" / "agreement.json"
 
-REFERENCE_SOURCES = ("conditioning.py", "dualquat.py", "geometry.py", "linalg.py", "moments.py", "problem.py",
-                     "estimator.py", "registry.py", "thresholds.py")  # fmt: skip
+REFERENCE_SOURCES = (
+    "conditioning.py",
+    "dualquat.py",
+    "geometry.py",
+    "linalg.py",
+    "moments.py",
+    "problem.py",
+    "estimator.py",
+    "registry.py",
+    "thresholds.py",
+)
 """What every built-in's reference path computes with besides its own module: validation, the moments, the gate,
 the algebra, the thresholds both paths share, the wrapper and the registry that builds it."""
 
@@ -39,8 +48,9 @@ NOT_COMPUTED_FROM = ("cache.py", "__main__.py")
 
 def sources(method: str) -> list[str]:
     """The files a method's two implementations are computed from, relative to the package's parent."""
-    kernels = sorted(f"compiled/{path.name}" for path in (PACKAGE / "compiled").glob("*.py")
-                     if path.name not in NOT_COMPUTED_FROM)  # fmt: skip
+    kernels = sorted(
+        f"compiled/{path.name}" for path in (PACKAGE / "compiled").glob("*.py") if path.name not in NOT_COMPUTED_FROM
+    )
     return [f"{PACKAGE.name}/{name}" for name in (*kernels, *REFERENCE_SOURCES, METHOD_SOURCES[method])]
 
 

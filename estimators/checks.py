@@ -686,8 +686,9 @@ def check_rejects_rank_one_cross_covariance(estimator: Estimator) -> None:
     rng = np.random.default_rng(47)
     for _ in range(10):
         F, G = random_rotations(rng, (2,))
-        _assert_raises(DegenerateInputError, "rank below two", estimator, model_points=model @ F.T,
-                       measured_points=measured @ G.T)  # fmt: skip
+        _assert_raises(
+            DegenerateInputError, "rank below two", estimator, model_points=model @ F.T, measured_points=measured @ G.T
+        )
 
 
 @_check(framework=True)
@@ -698,8 +699,13 @@ def check_rejects_a_mirror_with_tied_singular_values(estimator: Estimator) -> No
     rng = np.random.default_rng(48)
     for _ in range(10):
         F, G = random_rotations(rng, (2,))
-        _assert_raises(DegenerateInputError, "reflection", estimator, model_points=model @ F.T,
-                       measured_points=(model * [1, 1, -1]) @ G.T)  # fmt: skip
+        _assert_raises(
+            DegenerateInputError,
+            "reflection",
+            estimator,
+            model_points=model @ F.T,
+            measured_points=(model * [1, 1, -1]) @ G.T,
+        )
 
 
 @_check(framework=True)
@@ -723,8 +729,10 @@ def check_single_call_as_exact_as_a_batch(estimator: Estimator) -> None:
     measured = model @ np.swapaxes(R, -1, -2)
     # An estimator may refuse such data as beyond its own method (DegenerateInputError); what it returns counts.
     answers = {"batch": _or_refused(lambda: estimator.estimate(model, measured))}
-    answers |= {f"problem {i} alone": _or_refused(lambda i=i: estimator.estimate(model[i], measured[i])[None])
-                for i in range(30)}  # fmt: skip
+    answers |= {
+        f"problem {i} alone": _or_refused(lambda i=i: estimator.estimate(model[i], measured[i])[None])
+        for i in range(30)
+    }
     for what, T in answers.items():
         if T is None:
             continue

@@ -78,9 +78,11 @@ def singular_values(H: np.ndarray) -> np.ndarray:
 def determinant(H: np.ndarray) -> np.ndarray:
     """det of (..., 3, 3) matrices by cofactors along the first row, without LAPACK."""
     h = H
-    return (h[..., 0, 0] * (h[..., 1, 1] * h[..., 2, 2] - h[..., 1, 2] * h[..., 2, 1])
-            - h[..., 0, 1] * (h[..., 1, 0] * h[..., 2, 2] - h[..., 1, 2] * h[..., 2, 0])
-            + h[..., 0, 2] * (h[..., 1, 0] * h[..., 2, 1] - h[..., 1, 1] * h[..., 2, 0]))  # fmt: skip
+    return (
+        h[..., 0, 0] * (h[..., 1, 1] * h[..., 2, 2] - h[..., 1, 2] * h[..., 2, 1])
+        - h[..., 0, 1] * (h[..., 1, 0] * h[..., 2, 2] - h[..., 1, 2] * h[..., 2, 0])
+        + h[..., 0, 2] * (h[..., 1, 0] * h[..., 2, 1] - h[..., 1, 1] * h[..., 2, 0])
+    )
 
 
 def _sum_of_squared_minors(H: np.ndarray) -> np.ndarray:

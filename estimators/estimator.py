@@ -88,8 +88,15 @@ class Estimator:
         }
         problem = None
         if kernels is not None:  # the compiled path (docs/design.md, Sec. 13), which may leave problems to numpy's
-            outcome = kernels.estimate(self.kernel, model_points, measured_points, model_directions,
-                                       measured_directions, point_weights, direction_weights)  # fmt: skip
+            outcome = kernels.estimate(
+                self.kernel,
+                model_points,
+                measured_points,
+                model_directions,
+                measured_directions,
+                point_weights,
+                direction_weights,
+            )
             if outcome.status is Status.NOT_TAKEN:  # not the lean case: validated, then to the kernel
                 problem = self._validated(model_points, measured_points, **arrays)
                 outcome = kernels.estimate_problem(self.kernel, problem)

@@ -36,8 +36,14 @@ def _minors(m: dict) -> tuple[dict, dict]:
 def _determinant(m: dict) -> np.ndarray:
     """det by the Laplace expansion along rows 0-1: sum over column pairs of +- s_(ab) c_(complement)."""
     s, c = _minors(m)
-    return (s[0, 1] * c[2, 3] - s[0, 2] * c[1, 3] + s[0, 3] * c[1, 2]
-            + s[1, 2] * c[0, 3] - s[1, 3] * c[0, 2] + s[2, 3] * c[0, 1])  # fmt: skip
+    return (
+        s[0, 1] * c[2, 3]
+        - s[0, 2] * c[1, 3]
+        + s[0, 3] * c[1, 2]
+        + s[1, 2] * c[0, 3]
+        - s[1, 3] * c[0, 2]
+        + s[2, 3] * c[0, 1]
+    )
 
 
 def _cofactor_columns(m: dict) -> dict:
@@ -146,9 +152,11 @@ def _newton_step(x, y, z, w, h: list) -> list:
     # R0 by eq. 17, entry by entry.
     xx, yy, zz, ww = x * x, y * y, z * z, w * w
     xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    R = [[ww + xx - yy - zz, 2 * (xy - wz), 2 * (xz + wy)],
-         [2 * (xy + wz), ww - xx + yy - zz, 2 * (yz - wx)],
-         [2 * (xz - wy), 2 * (yz + wx), ww - xx - yy + zz]]  # fmt: skip
+    R = [
+        [ww + xx - yy - zz, 2 * (xy - wz), 2 * (xz + wy)],
+        [2 * (xy + wz), ww - xx + yy - zz, 2 * (yz - wx)],
+        [2 * (xz - wy), 2 * (yz + wx), ww - xx - yy + zz],
+    ]
     P = [[R[0][i] * h[j][0] + R[1][i] * h[j][1] + R[2][i] * h[j][2] for j in range(3)] for i in range(3)]
     g = [P[1][2] - P[2][1], P[2][0] - P[0][2], P[0][1] - P[1][0]]
     trace = P[0][0] + P[1][1] + P[2][2]

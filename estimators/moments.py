@@ -227,10 +227,19 @@ def _direction_sums(model_directions: np.ndarray, measured_directions: np.ndarra
 def _uniform_sums(model: np.ndarray, measured: np.ndarray) -> tuple:
     """(W, sum x0, sum x, sum |x0|^2, sum |x|^2, sum x0 x^T) with every weight 1: matrix products and dots."""
     ones = _ones(model.shape[-2])
-    squares = (np.vdot(model, model), np.vdot(measured, measured)) if model.ndim == 2 else (
-        np.einsum("...ni,...ni->...", model, model), np.einsum("...ni,...ni->...", measured, measured))  # fmt: skip
-    return (float(model.shape[-2]), np.swapaxes(model, -1, -2) @ ones, np.swapaxes(measured, -1, -2) @ ones,
-            np.asarray(squares[0]), np.asarray(squares[1]), np.swapaxes(model, -1, -2) @ measured)  # fmt: skip
+    squares = (
+        (np.vdot(model, model), np.vdot(measured, measured))
+        if model.ndim == 2
+        else (np.einsum("...ni,...ni->...", model, model), np.einsum("...ni,...ni->...", measured, measured))
+    )
+    return (
+        float(model.shape[-2]),
+        np.swapaxes(model, -1, -2) @ ones,
+        np.swapaxes(measured, -1, -2) @ ones,
+        np.asarray(squares[0]),
+        np.asarray(squares[1]),
+        np.swapaxes(model, -1, -2) @ measured,
+    )
 
 
 def _weighted_sums(model: np.ndarray, measured: np.ndarray, b: np.ndarray) -> tuple:
@@ -276,6 +285,12 @@ def _raise_non_finite(problem, bad: np.ndarray) -> None:
     )
 
 
-_PER_PROBLEM = ("model_points", "measured_points", "model_directions", "measured_directions", "point_weights",
-                "direction_weights")  # fmt: skip
+_PER_PROBLEM = (
+    "model_points",
+    "measured_points",
+    "model_directions",
+    "measured_directions",
+    "point_weights",
+    "direction_weights",
+)
 _ARRAY_FIELDS = tuple(f.name for f in dataclasses.fields(Moments) if f.name != "features")

@@ -74,8 +74,16 @@ class ScipyKabsch:
         R = rotation.as_matrix()
         return homogeneous(R, measured_centroid - R @ model_centroid)
 
-    def estimate(self, model_points, measured_points, *, point_weights, model_directions=None,
-                 measured_directions=None, direction_weights=None) -> np.ndarray:  # fmt: skip
+    def estimate(
+        self,
+        model_points,
+        measured_points,
+        *,
+        point_weights,
+        model_directions=None,
+        measured_directions=None,
+        direction_weights=None,
+    ) -> np.ndarray:
         if model_directions is None:
             empty = np.zeros((*model_points.shape[:-2], 0, 3))
             model_directions = measured_directions = empty

@@ -38,8 +38,12 @@ class OutputFolderError(ValueError):
 def is_plain_name(name: object) -> bool:
     """Whether `name` names a file directly inside a folder: no separator, not `.` or `..`, no NUL."""
     separators = {"/", os.sep, os.altsep or "/"}
-    return (isinstance(name, str) and name not in ("", ".", "..") and "\0" not in name
-            and not any(s in name for s in separators))  # fmt: skip
+    return (
+        isinstance(name, str)
+        and name not in ("", ".", "..")
+        and "\0" not in name
+        and not any(s in name for s in separators)
+    )
 
 
 def read_regular_file(path: Path) -> bytes:

@@ -74,16 +74,26 @@ def load(path: Path) -> tuple[pd.DataFrame, dict]:
     try:
         for bench in document["benchmarks"]:
             info = bench["extra_info"]
-            rows.append({
-                "scenario": info["scenario"], "n": info["n"], "subject": info["subject"], "problems": info["problems"],
-                "median_s": bench["stats"]["median"], "per_problem_s": bench["stats"]["median"] / info["problems"],
-                **_median_interval(bench["stats"], info["problems"]),
-                "name": bench["fullname"], "import_s": info.get("import_s"), "first_call_s": info.get("first_call_s"),
-                **{key: info.get(key) for key in ("baseline_commit", "baseline_compile_s", "current_compile_s")},
-            })  # fmt: skip
+            rows.append(
+                {
+                    "scenario": info["scenario"],
+                    "n": info["n"],
+                    "subject": info["subject"],
+                    "problems": info["problems"],
+                    "median_s": bench["stats"]["median"],
+                    "per_problem_s": bench["stats"]["median"] / info["problems"],
+                    **_median_interval(bench["stats"], info["problems"]),
+                    "name": bench["fullname"],
+                    "import_s": info.get("import_s"),
+                    "first_call_s": info.get("first_call_s"),
+                    **{key: info.get(key) for key in ("baseline_commit", "baseline_compile_s", "current_compile_s")},
+                }
+            )
     except (KeyError, TypeError) as error:  # the document's structure, not this code: the benchmarks record these
-        raise BenchmarkFileError(f"{path} lacks what the benchmark tables need ({type(error).__name__}: {error}); "
-                                 "give the JSON of a `make bench` run") from None  # fmt: skip
+        raise BenchmarkFileError(
+            f"{path} lacks what the benchmark tables need ({type(error).__name__}: {error}); "
+            "give the JSON of a `make bench` run"
+        ) from None
     return pd.DataFrame(rows), document.get("machine_info", {})
 
 
@@ -225,10 +235,12 @@ def best_split(seconds: list[float], workers: int, once: float = 0.0) -> float:
     """The shortest makespan of cells taking these times on `workers` workers, each worker that runs any also
     paying `once`: every assignment is tried, which is cheap for the handful of cells of a scale config."""
     return min(
-        max(sum(t for t, w in zip(seconds, assignment, strict=True) if w == k) + once * (k in assignment)
-            for k in range(workers))
+        max(
+            sum(t for t, w in zip(seconds, assignment, strict=True) if w == k) + once * (k in assignment)
+            for k in range(workers)
+        )
         for assignment in itertools.product(range(workers), repeat=len(seconds))
-    )  # fmt: skip
+    )
 
 
 @dataclass(frozen=True)
@@ -248,8 +260,12 @@ def _figures(runs: dict[str, dict]) -> ScaleFigures | None:
     cells = [seconds for _, seconds in alone["cell_seconds"]]
     once = max(0.0, cells[0] - float(np.median(cells[1:]))) if len(cells) > 1 else 0.0
     total, workers = sum(cells), dask["workers"]
-    return ScaleFigures(alone["wall_s"] / dask["wall_s"], total / best_split(cells, workers), once,
-                        total / best_split([cells[0] - once, *cells[1:]], workers, once))  # fmt: skip
+    return ScaleFigures(
+        alone["wall_s"] / dask["wall_s"],
+        total / best_split(cells, workers),
+        once,
+        total / best_split([cells[0] - once, *cells[1:]], workers, once),
+    )
 
 
 def scale_section(runs: dict[str, dict]) -> list[str]:
@@ -258,9 +274,17 @@ def scale_section(runs: dict[str, dict]) -> list[str]:
         return []
     first = next(iter(runs.values()))
     sizes = ", ".join(str(n) for n in first["sizes"])
-    rows = [[run["subject"], run["workers"], f"{run['wall_s']:.1f}", f"{run['cells_per_s']:.3g}",
-             f"{run['estimates_per_s']:,.0f}", ", ".join(f"{m:,.0f}" for m in run["peak_mib_per_worker"])]
-            for run in runs.values()]  # fmt: skip
+    rows = [
+        [
+            run["subject"],
+            run["workers"],
+            f"{run['wall_s']:.1f}",
+            f"{run['cells_per_s']:.3g}",
+            f"{run['estimates_per_s']:,.0f}",
+            ", ".join(f"{m:,.0f}" for m in run["peak_mib_per_worker"]),
+        ]
+        for run in runs.values()
+    ]
     columns = ["executor", "processes running cells", "wall s", "cells/s", "estimates/s", "peak MiB per process"]
     lines = [
         "## Scale: cells on Dask",
@@ -274,16 +298,20 @@ def scale_section(runs: dict[str, dict]) -> list[str]:
         "",
     ]
     if Subject.SCALE_IN_PROCESS in runs:
-        lines += [f"Peak memory: in-process, the whole benchmark process's, earlier benchmarks included "
-                  f"({runs[Subject.SCALE_IN_PROCESS]['peak_before_mib']:,.0f} MiB before this run); on Dask, each "
-                  "worker's own process's.", ""]  # fmt: skip
+        lines += [
+            f"Peak memory: in-process, the whole benchmark process's, earlier benchmarks included "
+            f"({runs[Subject.SCALE_IN_PROCESS]['peak_before_mib']:,.0f} MiB before this run); on Dask, each "
+            "worker's own process's.",
+            "",
+        ]
     figures = _figures(runs)
     if figures is None:
         return [*lines, "No run on Dask in this benchmark run, so no speed-up.", ""]
     alone, dask = runs[Subject.SCALE_IN_PROCESS], runs[Subject.SCALE_ON_DASK]
     cells = ", ".join(f"{seconds:.1f} s (N = {n})" for n, seconds in alone["cell_seconds"])
-    busy = ", ".join(f"worker {i} {sum(times):.1f} s ({len(times)} cells)"
-                     for i, times in enumerate(dask["worker_cell_seconds"], 1))  # fmt: skip
+    busy = ", ".join(
+        f"worker {i} {sum(times):.1f} s ({len(times)} cells)" for i, times in enumerate(dask["worker_cell_seconds"], 1)
+    )
     differing = dask["differing_columns"]
     same = (
         f"The tables on the workers differ from the in-process ones in {', '.join(f'`{c}`' for c in differing)}, "
@@ -296,10 +324,12 @@ def scale_section(runs: dict[str, dict]) -> list[str]:
     threads = (
         []
         if workers_threads == [in_process_threads]
-        else [f"- Threads: the workers ran with {' or '.join(workers_threads)} (Dask's default), in-process with "
-              f"{in_process_threads}. What numpy hands to BLAS or OpenMP may use every core in-process and one per "
-              "worker on Dask, and a sum those libraries split over threads may round differently."]
-    )  # fmt: skip
+        else [
+            f"- Threads: the workers ran with {' or '.join(workers_threads)} (Dask's default), in-process with "
+            f"{in_process_threads}. What numpy hands to BLAS or OpenMP may use every core in-process and one per "
+            "worker on Dask, and a sum those libraries split over threads may round differently."
+        ]
+    )
     return [
         *lines,
         f"**Speed-up on {dask['workers']} local workers against in-process: {figures.speed_up:.2f}x**, on "
@@ -387,8 +417,9 @@ def render(frame: pd.DataFrame, machine: dict, document: dict | None = None) -> 
 
 def slim(document: dict) -> dict:
     """The pytest-benchmark document without each benchmark's raw round times (tens of MB for this suite)."""
-    benchmarks = [bench | {"stats": {k: v for k, v in bench["stats"].items() if k != "data"}}
-                  for bench in document["benchmarks"]]  # fmt: skip
+    benchmarks = [
+        bench | {"stats": {k: v for k, v in bench["stats"].items() if k != "data"}} for bench in document["benchmarks"]
+    ]
     return document | {"benchmarks": benchmarks}
 
 
@@ -421,8 +452,9 @@ def _normalised(frame: pd.DataFrame) -> pd.Series:
 def compare(baseline: Path, current: Path, band: float = NOISE_BAND) -> tuple[list[str], list[str]]:
     """(a line per benchmark, the regressions): time relative to the run's reference, baseline vs current."""
     # The cold start and the scale runs are single wall times with no reference of their own run: not compared.
-    old, new = (_normalised(frame[frame.scenario.isin(["single", "batch"])])
-                for frame in (load(baseline)[0], load(current)[0]))  # fmt: skip
+    old, new = (
+        _normalised(frame[frame.scenario.isin(["single", "batch"])]) for frame in (load(baseline)[0], load(current)[0])
+    )
     lines, regressions = [], []
     for name in sorted(set(old.index) & set(new.index)):
         change = new[name] / old[name] - 1
@@ -449,15 +481,27 @@ def summary_rows(path: Path) -> list[list[str]]:
 
         group = indistinguishable_from_fastest(batch.set_index("subject"), "per_problem_s", "low_s", "high_s")
         times = batch.set_index("subject").loc[group].per_problem_s * 1e6
-        use = f"`{group[0]}`, batched" if len(group) == 1 else (
-            f"any of {', '.join(f'`{n}`' for n in group)}, batched (within {SPEED_MARGIN}x of each other)"
-        )  # fmt: skip
+        use = (
+            f"`{group[0]}`, batched"
+            if len(group) == 1
+            else (f"any of {', '.join(f'`{n}`' for n in group)}, batched (within {SPEED_MARGIN}x of each other)")
+        )
         against = f", against {open3d.per_problem_s.iloc[0] * 1e6:.2f} us for open3d per call" if len(open3d) else ""
-        rows.append(["many small problems (RANSAC, Monte Carlo)", use,
-                     f"{times.min():.2f}-{times.max():.2f} us per problem at N = 30{against}"])  # fmt: skip
+        rows.append(
+            [
+                "many small problems (RANSAC, Monte Carlo)",
+                use,
+                f"{times.min():.2f}-{times.max():.2f} us per problem at N = 30{against}",
+            ]
+        )
     large = frame[(frame.scenario == "single") & (frame.n == 1_000_000) & frame.subject.isin(built_ins())]
     if len(large):
-        rows.append(["one large cloud (an ICP step)", "any built-in",
-                     f"{large.per_problem_s.min() * 1e3:.1f}-{large.per_problem_s.max() * 1e3:.1f} ms at 1,000,000 "
-                     "points; the sums dominate"])  # fmt: skip
+        rows.append(
+            [
+                "one large cloud (an ICP step)",
+                "any built-in",
+                f"{large.per_problem_s.min() * 1e3:.1f}-{large.per_problem_s.max() * 1e3:.1f} ms at 1,000,000 "
+                "points; the sums dominate",
+            ]
+        )
     return rows

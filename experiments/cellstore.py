@@ -89,15 +89,20 @@ def _plain(value: Any, where: str) -> str | int | float | bool | None:
         return float(value)
     if isinstance(value, np.str_):
         return str(value)
-    raise CellFormatError(f"{where} holds {value!r} of type {type(value).__name__}; a cell holds str, int, float, "
-                          "bool or None")  # fmt: skip
+    raise CellFormatError(
+        f"{where} holds {value!r} of type {type(value).__name__}; a cell holds str, int, float, bool or None"
+    )
 
 
 def round_trip(tables: Mapping[str, list[Mapping[str, Any]]], where: str = "a cell") -> Tables:
     """The tables as a stored cell holds them once read back: every computed cell goes through this, so that a
     resumed run publishes the same bytes as an uninterrupted one."""
-    plain = {role: [{column: _plain(value, f"{where} {role} column {column}") for column, value in row.items()}
-                    for row in rows] for role, rows in tables.items()}  # fmt: skip
+    plain = {
+        role: [
+            {column: _plain(value, f"{where} {role} column {column}") for column, value in row.items()} for row in rows
+        ]
+        for role, rows in tables.items()
+    }
     return json.loads(json.dumps(plain))  # Python's float repr round-trips exactly, NaN and infinities included
 
 
@@ -169,8 +174,10 @@ class CellStore:
                 folder.mkdir(parents=True, exist_ok=True)
             if folder.is_symlink() or (os.path.lexists(folder) and not folder.is_dir()):
                 kind = "a symbolic link" if folder.is_symlink() else "a file"
-                raise OutputFolderError(f"{folder} is {kind}, where rigidbench keeps its stored cells in a folder; "
-                                        "remove it (rigidbench never writes or deletes through a link)")  # fmt: skip
+                raise OutputFolderError(
+                    f"{folder} is {kind}, where rigidbench keeps its stored cells in a folder; "
+                    "remove it (rigidbench never writes or deletes through a link)"
+                )
             if not folder.exists():
                 return
 

@@ -131,8 +131,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     counts = runner.CellCounts()
     try:
         with _executor(args) as executor:
-            written, skipped = runner.reproduce(args.out, args.paper, data_dir=args.data_dir, experiments=experiments,
-                                                executor=executor, resume=args.resume, counts=counts)  # fmt: skip
+            written, skipped = runner.reproduce(
+                args.out,
+                args.paper,
+                data_dir=args.data_dir,
+                experiments=experiments,
+                executor=executor,
+                resume=args.resume,
+                counts=counts,
+            )
     except runner.CellsFailedError as error:
         return _cells_failed(error)
     for path in written:
@@ -147,8 +154,9 @@ def _diff(args: argparse.Namespace) -> int:
     from . import config, diff
 
     try:
-        experiments = (diff.recorded_experiments(args.expected) if args.configs_from_results
-                       else config.all_configs(args.configs))  # fmt: skip
+        experiments = (
+            diff.recorded_experiments(args.expected) if args.configs_from_results else config.all_configs(args.configs)
+        )
         drifts = diff.diff_results(args.expected, args.actual, experiments)
         provenances = diff.compare_provenance(args.expected, args.actual, experiments)
     except (diff.UncomparableError, config.ConfigError) as error:
@@ -157,8 +165,11 @@ def _diff(args: argparse.Namespace) -> int:
     for note in provenances.warnings + provenances.dirty:
         print(f"warning: {note}", file=sys.stderr)
     if args.strict and provenances.dirty:
-        print("rigidbench diff --strict: a result set made from uncommitted changes proves nothing about the code "
-              "committed; commit, then regenerate it", file=sys.stderr)  # fmt: skip
+        print(
+            "rigidbench diff --strict: a result set made from uncommitted changes proves nothing about the code "
+            "committed; commit, then regenerate it",
+            file=sys.stderr,
+        )
         return 2
     failures = [d for d in drifts if not d.loose]
     for drift in drifts:
@@ -179,8 +190,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     for path in result.files:
         print(f"wrote {path}")
     failing = [r.check for r in result.checks if not r.passed]
-    print(f"{args.name}: {len(result.checks) - len(failing)} of {len(result.checks)} checks pass; report card "
-          f"{args.out / 'paper' / 'report.md'}")  # fmt: skip
+    print(
+        f"{args.name}: {len(result.checks) - len(failing)} of {len(result.checks)} checks pass; report card "
+        f"{args.out / 'paper' / 'report.md'}"
+    )
     return 1 if failing else 0
 
 
@@ -244,8 +257,9 @@ def _cell_options(command: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="run the cells on the Dask cluster at ADDRESS (tcp://host:port)",
     )
-    command.add_argument("--resume", action="store_true",
-                         help="reuse the cells an interrupted run of this config and code finished")  # fmt: skip
+    command.add_argument(
+        "--resume", action="store_true", help="reuse the cells an interrupted run of this config and code finished"
+    )
 
 
 def parser() -> argparse.ArgumentParser:
@@ -368,8 +382,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         extra = extra_providing((error.name or "").split(".")[0])
         if extra is None:
             raise
-        print(f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"rigidbench {args.command} needs the {extra!r} extra ({error}): pip install 'rigidbench[{extra}]'",
+            file=sys.stderr,
+        )
         return 2
     except estimators.EstimatorError as error:  # an estimator's own failure: its bug, with the traceback to fix it
         traceback.print_exception(error, file=sys.stderr)

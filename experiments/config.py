@@ -18,8 +18,18 @@ from .experiment import Experiment, Output, Tolerance
 from .kinds import KINDS
 from .paths import CONFIG_DIR
 
-__all__ = ["CONFIG_DIR", "ConfigError", "Experiment", "Output", "Tolerance", "all_configs", "build",
-           "build_experiment", "config_paths", "load"]  # fmt: skip
+__all__ = [
+    "CONFIG_DIR",
+    "ConfigError",
+    "Experiment",
+    "Output",
+    "Tolerance",
+    "all_configs",
+    "build",
+    "build_experiment",
+    "config_paths",
+    "load",
+]
 """The loader, and the record it builds (`experiment.py`), for whoever reads configs."""
 
 

@@ -63,11 +63,22 @@ class Dataset:
 
 
 BUNNY = Dataset(
-    "stanford-bunny", "stanford_bunny",
-    ("bun.conf", "bun000.ply", "bun045.ply", "bun090.ply", "bun180.ply", "bun270.ply", "bun315.ply", "chin.ply",
-     "top2.ply", "top3.ply"),
+    "stanford-bunny",
+    "stanford_bunny",
+    (
+        "bun.conf",
+        "bun000.ply",
+        "bun045.ply",
+        "bun090.ply",
+        "bun180.ply",
+        "bun270.ply",
+        "bun315.ply",
+        "chin.ply",
+        "top2.ply",
+        "top3.ply",
+    ),
     "the Stanford 3D Scanning Repository, http://graphics.stanford.edu/data/3Dscanrep/ (bunny range scans)",
-)  # fmt: skip
+)
 LIDAR = Dataset(
     "small-gicp",
     "small_gicp",
@@ -102,14 +113,18 @@ def bunny_pair(root: Path, target: str, source: str) -> ScanPair:
     pair = f"{target}<-{source}"
     for name in (target, source):
         if Path(name).name != name or name in ("", ".", "..") or "\\" in name:
-            raise DatasetError(f"bunny pair {pair!r}: {name!r} is not a scan name; write pairs of plain names from "
-                               f"bun.conf, such as 'bun000<-bun045'")  # fmt: skip
+            raise DatasetError(
+                f"bunny pair {pair!r}: {name!r} is not a scan name; write pairs of plain names from "
+                f"bun.conf, such as 'bun000<-bun045'"
+            )
         if name not in poses:
-            raise DatasetError(f"bunny pair {pair!r}: no scan {name!r} in {folder / 'bun.conf'}; available: "
-                               f"{', '.join(sorted(poses))}")  # fmt: skip
+            raise DatasetError(
+                f"bunny pair {pair!r}: no scan {name!r} in {folder / 'bun.conf'}; available: {', '.join(sorted(poses))}"
+            )
         if not (folder / f"{name}.ply").is_file():
-            raise MissingDataError(f"dataset {BUNNY.name!r} is missing {name}.ply in {folder}. Get it from "
-                                   f"{BUNNY.source}")  # fmt: skip
+            raise MissingDataError(
+                f"dataset {BUNNY.name!r} is missing {name}.ply in {folder}. Get it from {BUNNY.source}"
+            )
     return ScanPair(
         pair,
         read_scan(folder / f"{source}.ply"),

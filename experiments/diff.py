@@ -222,8 +222,10 @@ def compare_provenance(expected_dir: Path, actual_dir: Path, experiments: list[E
         for folder, record in zip((expected_dir, actual_dir), records, strict=True):
             changed = record.get("git_dirty_read", record.get("git_dirty_paths") if record.get("git_dirty") else [])
             if changed:
-                dirty.append(f"{folder}/{provenance_name(experiment)} was made from uncommitted changes to "
-                             f"{', '.join(map(str, changed))}")  # fmt: skip
+                dirty.append(
+                    f"{folder}/{provenance_name(experiment)} was made from uncommitted changes to "
+                    f"{', '.join(map(str, changed))}"
+                )
         expected, actual = (r.get("code_paths") if isinstance(r.get("code_paths"), dict) else {} for r in records)
         for name in sorted(set(expected) & set(actual)):
             if expected[name].get("code_sha256") != actual[name].get("code_sha256"):
@@ -231,10 +233,14 @@ def compare_provenance(expected_dir: Path, actual_dir: Path, experiments: list[E
             ran = tuple(_paths_taken(record.get("problems")) for record in (expected[name], actual[name]))
             if ran[0] != ran[1]:
                 paths.setdefault((name, *ran), []).append(experiment.name)
-    warnings = [f"{name}'s code differs between {expected_dir} and {actual_dir} (in {', '.join(names)})"
-                for name, names in code.items()]  # fmt: skip
-    warnings += [f"{name} ran on {first} in {expected_dir} but on {second} in {actual_dir} (in {', '.join(names)})"
-                 for (name, first, second), names in paths.items()]  # fmt: skip
+    warnings = [
+        f"{name}'s code differs between {expected_dir} and {actual_dir} (in {', '.join(names)})"
+        for name, names in code.items()
+    ]
+    warnings += [
+        f"{name} ran on {first} in {expected_dir} but on {second} in {actual_dir} (in {', '.join(names)})"
+        for (name, first, second), names in paths.items()
+    ]
     return Provenances(warnings, dirty)
 
 

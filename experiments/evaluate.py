@@ -89,8 +89,14 @@ def _card_head(evaluation: Evaluation) -> list[str]:
     e = evaluation.estimator
     passed = sum(r.passed for r in evaluation.checks)
     failing = [r for r in evaluation.checks if not r.passed and r.run]
-    rows = [[f"`{r.check}`" + (" (framework)" if r.framework else ""), "pass" if r.passed else "FAIL" if r.run
-             else "not run", r.detail.replace("|", "/")[:200]] for r in evaluation.checks]  # fmt: skip
+    rows = [
+        [
+            f"`{r.check}`" + (" (framework)" if r.framework else ""),
+            "pass" if r.passed else "FAIL" if r.run else "not run",
+            r.detail.replace("|", "/")[:200],
+        ]
+        for r in evaluation.checks
+    ]
     comparisons = [[f"`{config}`", verdict] for config, verdict in evaluation.reproduced.items()]
     return [
         f"# Report card: `{e.name}`",

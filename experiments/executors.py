@@ -107,9 +107,14 @@ def dask_executor(workers: int | None = None, scheduler: str | None = None) -> I
 
     with contextlib.ExitStack() as stack:
         if scheduler is None:
-            cluster = stack.enter_context(distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-            ))  # fmt: skip
+            cluster = stack.enter_context(
+                distributed.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+            )
             client = stack.enter_context(distributed.Client(cluster))
         else:
             client = stack.enter_context(_connected(distributed, scheduler))

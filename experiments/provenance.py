@@ -114,8 +114,11 @@ def git_state(out_dir: Path | None = None) -> dict[str, Any]:
 def _read_by_this_process(top: Path) -> set[str]:
     """The files of the checkout `top` this process has read: the modules it imported, and every file of the
     estimators and experiments packages that is not Python (configs, published tables, the kernels' record)."""
-    read = {Path(f).resolve() for module in list(sys.modules.values())
-            if isinstance(f := getattr(module, "__file__", None), str)}  # fmt: skip
+    read = {
+        Path(f).resolve()
+        for module in list(sys.modules.values())
+        if isinstance(f := getattr(module, "__file__", None), str)
+    }
     for package in ("estimators", "experiments"):
         for path in (ROOT / package).rglob("*"):
             if path.is_file() and path.suffix not in (".py", ".pyc") and "__pycache__" not in path.parts:
@@ -257,8 +260,10 @@ def code_paths(experiment: Experiment, usage: Usage) -> dict[str, dict[str, Any]
     "reference": the numpy path with the kernel unused, "own": a plugin's code) and the sha256 of the code it is
     computed from (`estimator_code_sha256`), so that a diff can say when two sets were not made by the same code."""
     names = sorted(set(experiment_estimators(experiment)) | set(usage))
-    return {name: {"problems": dict(sorted(usage.get(name, {}).items())), "code_sha256": estimator_code_sha256(name)}
-            for name in names}  # fmt: skip
+    return {
+        name: {"problems": dict(sorted(usage.get(name, {}).items())), "code_sha256": estimator_code_sha256(name)}
+        for name in names
+    }
 
 
 def estimator_code_sha256(name: str) -> str:

@@ -27,8 +27,11 @@ REPORT = "report.md"
 def experiments_in(results_dir: Path) -> list[Experiment]:
     """The experiments whose whole result sets the folder holds (their effective configs, from the provenance), in
     the order of their kinds, then by name."""
-    found = [e for e in recorded_experiments(results_dir)
-             if all((Path(results_dir) / o.file).is_file() for o in e.outputs.values())]  # fmt: skip
+    found = [
+        e
+        for e in recorded_experiments(results_dir)
+        if all((Path(results_dir) / o.file).is_file() for o in e.outputs.values())
+    ]
     order = list(KINDS)
     return sorted(found, key=lambda e: (order.index(e.kind), e.name))
 
@@ -181,11 +184,18 @@ def _missing(config_dir: Path, present: list[Experiment]) -> str:
     absent = [c.name for c in configs if c.name not in names]
     if not absent:
         return ""
-    return "\n".join([
-        "## Missing results", "",
-        *(f"- _No results for `{name}` in the results folder: run `rigidbench run "
-          f"experiments/configs/{name}.toml` (its data may be missing)._" for name in absent), "",
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            "## Missing results",
+            "",
+            *(
+                f"- _No results for `{name}` in the results folder: run `rigidbench run "
+                f"experiments/configs/{name}.toml` (its data may be missing)._"
+                for name in absent
+            ),
+            "",
+        ]
+    )
 
 
 REPORT_HEAD = [
@@ -199,8 +209,12 @@ REPORT_HEAD = [
 ]
 
 
-def render(ctx: ReportContext, experiments: list[Experiment], config_dir: Path | None = CONFIG_DIR,
-           head: list[str] = REPORT_HEAD) -> str:  # fmt: skip
+def render(
+    ctx: ReportContext,
+    experiments: list[Experiment],
+    config_dir: Path | None = CONFIG_DIR,
+    head: list[str] = REPORT_HEAD,
+) -> str:
     """The report: `head`, then a section per experiment and the summaries (configs without results are listed
     unless `config_dir` is None)."""
     sections = [feeder_section(ctx)]

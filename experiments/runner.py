@@ -41,8 +41,10 @@ class CellsFailedError(RuntimeError):
     def __init__(self, experiment: str, failures: dict[tuple, BaseException]) -> None:
         self.failures = failures
         listing = "; ".join(f"cell {key}: {type(error).__name__}: {error}" for key, error in failures.items())
-        super().__init__(f"{experiment}: {len(failures)} cell(s) failed ({listing}); the other cells are kept, and "
-                         "`--resume` reruns only the failed ones")  # fmt: skip
+        super().__init__(
+            f"{experiment}: {len(failures)} cell(s) failed ({listing}); the other cells are kept, and "
+            "`--resume` reruns only the failed ones"
+        )
 
 
 @dataclass
@@ -77,8 +79,15 @@ def tables(
     counts.resumed += len(done)
     todo = [key for key in keys if key not in done]
     failures: dict[tuple, BaseException] = {}
-    bar = tqdm(total=len(keys), initial=len(done), desc=experiment.name, unit="cell", leave=False,
-               dynamic_ncols=True, disable=None)  # fmt: skip
+    bar = tqdm(
+        total=len(keys),
+        initial=len(done),
+        desc=experiment.name,
+        unit="cell",
+        leave=False,
+        dynamic_ncols=True,
+        disable=None,
+    )
     parallelism = executor.parallelism  # on Dask a round trip to the scheduler: once, not per finished cell
     with bar:
         for outcome in executor.run(experiment, names, todo, data_dir):

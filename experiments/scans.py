@@ -13,10 +13,23 @@ from pathlib import Path
 import numpy as np
 
 _PLY_TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2", "ushort": "u2",
-    "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4", "float": "f4", "float32": "f4",
-    "double": "f8", "float64": "f8",
-}  # fmt: skip
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
+}
 _PLY_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 
 
@@ -74,8 +87,10 @@ def _ply_header(stream, path: Path) -> tuple[str, list[_Element], int]:
             fmt = words[1]
         elif keyword == "element" and len(words) == 3:
             if not words[2].isdigit():
-                raise ScanFormatError(f"{path}: header line {line}: element {words[1]!r} has count {words[2]!r}, "
-                                      f"not a non-negative integer")  # fmt: skip
+                raise ScanFormatError(
+                    f"{path}: header line {line}: element {words[1]!r} has count {words[2]!r}, "
+                    f"not a non-negative integer"
+                )
             if words[1] in (e.name for e in elements):
                 raise ScanFormatError(f"{path}: header line {line}: a second element named {words[1]!r}")
             elements.append(_Element(words[1], int(words[2]), []))
@@ -84,13 +99,17 @@ def _ply_header(stream, path: Path) -> tuple[str, list[_Element], int]:
                 raise ScanFormatError(f"{path}: header line {line}: a property before any element")
             if (words[1] == "list") != (len(words) == 5):
                 raise ScanFormatError(f"{path}: header line {line}: malformed property {' '.join(words)!r}")
-            prop = (_Property(words[4], _ply_type(path, line, words[3]), _ply_type(path, line, words[2]))
-                    if len(words) == 5 else _Property(words[2], _ply_type(path, line, words[1])))  # fmt: skip
+            prop = (
+                _Property(words[4], _ply_type(path, line, words[3]), _ply_type(path, line, words[2]))
+                if len(words) == 5
+                else _Property(words[2], _ply_type(path, line, words[1]))
+            )
             if prop.is_list and prop.count_type[0] not in "iu":
                 raise ScanFormatError(f"{path}: header line {line}: list {prop.name!r} has a non-integer length type")
             if prop.name in (p.name for p in elements[-1].properties):
-                raise ScanFormatError(f"{path}: header line {line}: a second property {prop.name!r} in element "
-                                      f"{elements[-1].name!r}")  # fmt: skip
+                raise ScanFormatError(
+                    f"{path}: header line {line}: a second property {prop.name!r} in element {elements[-1].name!r}"
+                )
             elements[-1].properties.append(prop)
         elif keyword == "end_header" and len(words) == 1:
             if fmt is None:
@@ -131,8 +150,10 @@ def _ascii_ply(path: Path, body: bytes, elements: list[_Element], header_lines: 
     for element in elements:
         items = lines[start : start + element.count]
         if len(items) < element.count:
-            raise ScanFormatError(f"{path}: truncated: element {element.name!r} declares {element.count} items, the "
-                                  f"file ends after {len(items)}")  # fmt: skip
+            raise ScanFormatError(
+                f"{path}: truncated: element {element.name!r} declares {element.count} items, the "
+                f"file ends after {len(items)}"
+            )
         first_line = header_lines + start + 1
         if element.name == "vertex":
             vertices = _ascii_vertices(path, items, element, first_line)
@@ -141,9 +162,11 @@ def _ascii_ply(path: Path, body: bytes, elements: list[_Element], header_lines: 
         start += element.count
     for k, rest in enumerate(lines[start:]):
         if rest.strip():
-            raise ScanFormatError(f"{path}: data after the last element {elements[-1].name!r} at line "
-                                  f"{header_lines + start + k + 1}: {rest[:60]!r}; the header's counts do not match "
-                                  f"the data")  # fmt: skip
+            raise ScanFormatError(
+                f"{path}: data after the last element {elements[-1].name!r} at line "
+                f"{header_lines + start + k + 1}: {rest[:60]!r}; the header's counts do not match "
+                f"the data"
+            )
     return vertices
 
 
@@ -157,8 +180,10 @@ def _ascii_vertices(path: Path, items: list[str], element: _Element, first_line:
     except ValueError as error:
         raise ScanFormatError(f"{path}: vertex data (from line {first_line}): {error}") from None
     if rows.shape != (element.count, len(fields)):
-        raise ScanFormatError(f"{path}: vertex data (from line {first_line}): expected {element.count} lines of "
-                              f"{len(fields)} values, found {rows.shape[0]} of {rows.shape[1]}")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: vertex data (from line {first_line}): expected {element.count} lines of "
+            f"{len(fields)} values, found {rows.shape[0]} of {rows.shape[1]}"
+        )
     return rows[:, [fields.index(c) for c in "xyz"]]
 
 
@@ -170,13 +195,17 @@ def _check_ascii_items(path: Path, items: list[str], element: _Element, first_li
             if prop.is_list:
                 length = words[position] if position < len(words) else "nothing"
                 if not length.isdigit():
-                    raise ScanFormatError(f"{path}: line {first_line + k}: list {prop.name!r} of element "
-                                          f"{element.name!r} has length {length!r}")  # fmt: skip
+                    raise ScanFormatError(
+                        f"{path}: line {first_line + k}: list {prop.name!r} of element "
+                        f"{element.name!r} has length {length!r}"
+                    )
                 position += int(length)
             position += 1
         if position != len(words):
-            raise ScanFormatError(f"{path}: line {first_line + k}: element {element.name!r} needs {position} values "
-                                  f"here, the line has {len(words)}")  # fmt: skip
+            raise ScanFormatError(
+                f"{path}: line {first_line + k}: element {element.name!r} needs {position} values "
+                f"here, the line has {len(words)}"
+            )
 
 
 def _binary_ply(path: Path, body: bytes, elements: list[_Element], order: str) -> np.ndarray:
@@ -188,15 +217,19 @@ def _binary_ply(path: Path, body: bytes, elements: list[_Element], order: str) -
         dtype = np.dtype([(p.name, order + p.type) for p in element.properties])
         end = position + element.count * dtype.itemsize
         if end > len(body):
-            raise ScanFormatError(f"{path}: truncated: element {element.name!r} declares {element.count} items of "
-                                  f"{dtype.itemsize} bytes, {len(body) - position} bytes are left")  # fmt: skip
+            raise ScanFormatError(
+                f"{path}: truncated: element {element.name!r} declares {element.count} items of "
+                f"{dtype.itemsize} bytes, {len(body) - position} bytes are left"
+            )
         if element.name == "vertex":
             data = np.frombuffer(body, dtype, element.count, position)
             vertices = np.column_stack([data[c] for c in "xyz"]).astype(np.float64)
         position = end
     if position != len(body):
-        raise ScanFormatError(f"{path}: {len(body) - position} bytes after the last element {elements[-1].name!r}; "
-                              f"the header's counts do not match the data")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: {len(body) - position} bytes after the last element {elements[-1].name!r}; "
+            f"the header's counts do not match the data"
+        )
     return vertices
 
 
@@ -205,8 +238,10 @@ def _skip_list_element(path: Path, body: bytes, position: int, element: _Element
     as the first item's (a triangle mesh's faces), checked on all items at once; else item by item."""
     if element.count == 0:
         return position
-    layout = [(struct.Struct(order + np.dtype(p.count_type or p.type).char), np.dtype(p.type).itemsize, p.is_list)
-              for p in element.properties]  # fmt: skip
+    layout = [
+        (struct.Struct(order + np.dtype(p.count_type or p.type).char), np.dtype(p.type).itemsize, p.is_list)
+        for p in element.properties
+    ]
     _, lengths = _list_item(path, body, position, element, layout)
     fields, length_fields, first_lengths = [], [], iter(lengths)
     for k, prop in enumerate(element.properties):
@@ -234,8 +269,10 @@ def _list_item(path: Path, body: bytes, position: int, element: _Element, layout
         if is_list and position + unpack.size <= len(body):
             (length,) = unpack.unpack_from(body, position)
             if length < 0:
-                raise ScanFormatError(f"{path}: list {prop.name!r} of element {element.name!r} has length {length} "
-                                      f"at byte {position} of the data")  # fmt: skip
+                raise ScanFormatError(
+                    f"{path}: list {prop.name!r} of element {element.name!r} has length {length} "
+                    f"at byte {position} of the data"
+                )
             lengths.append(length)
             position += length * item_size
         position += unpack.size
@@ -245,8 +282,18 @@ def _list_item(path: Path, body: bytes, position: int, element: _Element, layout
 
 
 _PCD_KEYWORDS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
-_PCD_TYPES = {("I", "1"): "i1", ("I", "2"): "i2", ("I", "4"): "i4", ("I", "8"): "i8", ("U", "1"): "u1",
-              ("U", "2"): "u2", ("U", "4"): "u4", ("U", "8"): "u8", ("F", "4"): "f4", ("F", "8"): "f8"}  # fmt: skip
+_PCD_TYPES = {
+    ("I", "1"): "i1",
+    ("I", "2"): "i2",
+    ("I", "4"): "i4",
+    ("I", "8"): "i8",
+    ("U", "1"): "u1",
+    ("U", "2"): "u2",
+    ("U", "4"): "u4",
+    ("U", "8"): "u8",
+    ("F", "4"): "f4",
+    ("F", "8"): "f8",
+}
 
 
 def _pcd_header(stream, path: Path) -> dict[str, list[str]]:
@@ -284,12 +331,16 @@ def read_pcd(path: Path) -> np.ndarray:
     fields = header.get("FIELDS", [])
     count_words = header.get("COUNT", ["1"] * len(fields))  # COUNT may be left out when every field has one value
     if not fields or not len(fields) == len(header.get("SIZE", [])) == len(header.get("TYPE", [])) == len(count_words):
-        raise ScanFormatError(f"{path}: PCD FIELDS, SIZE, TYPE and COUNT must list the same number of fields; found "
-                              f"{ {k: header.get(k) for k in ('FIELDS', 'SIZE', 'TYPE', 'COUNT')} }")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: PCD FIELDS, SIZE, TYPE and COUNT must list the same number of fields; found "
+            f"{ {k: header.get(k) for k in ('FIELDS', 'SIZE', 'TYPE', 'COUNT')} }"
+        )
     types = [_PCD_TYPES.get(pair) for pair in zip(header["TYPE"], header["SIZE"], strict=True)]
     if None in types or not all(c.isdigit() and int(c) > 0 for c in count_words):
-        raise ScanFormatError(f"{path}: PCD TYPE {header['TYPE']}, SIZE {header['SIZE']} and COUNT {count_words} "
-                              f"are not all valid (I, U: 1, 2, 4, 8 bytes; F: 4, 8; COUNT >= 1)")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: PCD TYPE {header['TYPE']}, SIZE {header['SIZE']} and COUNT {count_words} "
+            f"are not all valid (I, U: 1, 2, 4, 8 bytes; F: 4, 8; COUNT >= 1)"
+        )
     counts = [int(c) for c in count_words]
     if any(fields.count(c) != 1 or counts[fields.index(c)] != 1 for c in "xyz"):
         raise ScanFormatError(f"{path}: PCD fields {fields} (counts {counts}) do not have x, y and z once each")
@@ -307,16 +358,19 @@ def read_pcd(path: Path) -> np.ndarray:
         return _pcd_ascii(path, body, points, int(sum(counts)))[:, columns]
     if data == ["binary"]:
         if len(body) != points * record.itemsize:
-            raise ScanFormatError(f"{path}: binary PCD data is {len(body)} bytes; POINTS {points} of {record.itemsize} "
-                                  f"bytes need exactly {points * record.itemsize}")  # fmt: skip
+            raise ScanFormatError(
+                f"{path}: binary PCD data is {len(body)} bytes; POINTS {points} of {record.itemsize} "
+                f"bytes need exactly {points * record.itemsize}"
+            )
         table = np.frombuffer(body, record, points)
         return np.column_stack([table[name][:, 0] for name in xyz]).astype(np.float64)
     if data == ["binary_compressed"]:
         raw = _pcd_decompress(path, body, points * record.itemsize)
         # Compressed data is laid out field by field: all points' values of a field, then the next field's.
         starts = np.cumsum([0, *(record[k].itemsize for k in range(len(fields)))]) * points
-        return np.column_stack([np.frombuffer(raw, record[k].base, points, int(starts[k]))
-                                for k in (fields.index(c) for c in "xyz")]).astype(np.float64)  # fmt: skip
+        return np.column_stack(
+            [np.frombuffer(raw, record[k].base, points, int(starts[k])) for k in (fields.index(c) for c in "xyz")]
+        ).astype(np.float64)
     raise ScanFormatError(f"{path}: PCD DATA {' '.join(data)!r} is not ascii, binary or binary_compressed")
 
 
@@ -337,8 +391,10 @@ def _pcd_ascii(path: Path, body: bytes, points: int, values: int) -> np.ndarray:
     except ValueError as error:
         raise ScanFormatError(f"{path}: ASCII PCD data: {error}") from None
     if table.shape != (points, values):
-        raise ScanFormatError(f"{path}: ASCII PCD data: expected {points} lines of {values} values, found "
-                              f"{table.shape[0]} of {table.shape[1]}")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: ASCII PCD data: expected {points} lines of {values} values, found "
+            f"{table.shape[0]} of {table.shape[1]}"
+        )
     return table
 
 
@@ -349,9 +405,11 @@ def _pcd_decompress(path: Path, body: bytes, expected: int) -> bytes:
         raise ScanFormatError(f"{path}: binary_compressed PCD data is {len(body)} bytes, shorter than its size prefix")
     compressed, uncompressed = struct.unpack_from("<II", body)
     if compressed != len(body) - 8 or uncompressed != expected:
-        raise ScanFormatError(f"{path}: binary_compressed PCD says {compressed} compressed bytes holding "
-                              f"{uncompressed}; the file has {len(body) - 8} after the prefix, and POINTS x record "
-                              f"size is {expected}")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: binary_compressed PCD says {compressed} compressed bytes holding "
+            f"{uncompressed}; the file has {len(body) - 8} after the prefix, and POINTS x record "
+            f"size is {expected}"
+        )
     try:
         raw = _lzf_decompress(memoryview(body)[8:], expected)
     except ValueError as error:
@@ -414,15 +472,20 @@ def read_kitti_bin(path: Path) -> np.ndarray:
     float64 reading is plausible. A genuine scan with x and z both 0 in every point would be refused too."""
     raw = path.read_bytes()
     if len(raw) == 0 or len(raw) % (4 * KITTI_RECORD.itemsize):
-        raise ScanFormatError(f"{path}: {len(raw)} bytes is not a whole number of 16-byte KITTI records (float32 x, y, "
-                              f"z, intensity)")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: {len(raw)} bytes is not a whole number of 16-byte KITTI records (float32 x, y, z, intensity)"
+        )
     values = np.frombuffer(raw, KITTI_RECORD).reshape(-1, 4)
     words = np.frombuffer(raw, "<u4")
     problem = _implausible(values) or ("every second 32-bit word zero" if not words[::2].any() and words.any() else "")
     if problem:
         as_float64 = np.frombuffer(raw, "<f8")
-        hint = ("; it looks like float64 data (read as float64 it is plausible): write it as float32, "
-                "points.astype(np.float32).tofile(path)" if not _implausible(as_float64) else "")  # fmt: skip
+        hint = (
+            "; it looks like float64 data (read as float64 it is plausible): write it as float32, "
+            "points.astype(np.float32).tofile(path)"
+            if not _implausible(as_float64)
+            else ""
+        )
         raise ScanFormatError(f"{path}: read as float32 (x, y, z, intensity) it has {problem}{hint}")
     return values[:, :3].astype(np.float64)
 
@@ -441,8 +504,9 @@ def read_npy(path: Path) -> np.ndarray:
     if loaded.dtype.kind not in "iuf":
         raise ScanFormatError(f"{path}: holds {loaded.dtype} values; a scan needs real numbers (integer or float)")
     if loaded.ndim != 2 or loaded.shape[1] < 3:
-        raise ScanFormatError(f"{path}: expected an (N, 3) array, or (N, K > 3) with x, y, z first; got shape "
-                              f"{loaded.shape}")  # fmt: skip
+        raise ScanFormatError(
+            f"{path}: expected an (N, 3) array, or (N, K > 3) with x, y, z first; got shape {loaded.shape}"
+        )
     return np.asarray(loaded[:, :3], dtype=np.float64)
 
 

@@ -36,8 +36,15 @@ class Noise:
 FEEDER_VERTICES = 32
 """The Feeder stand-in's vertex count (experiments/models/feeder.py; a test checks it)."""
 
-ERROR_STATISTICS = ("trials", "failed", "failures", "median_rotation_deg", "p95_rotation_deg", "median_translation",
-                    "p95_translation")  # fmt: skip
+ERROR_STATISTICS = (
+    "trials",
+    "failed",
+    "failures",
+    "median_rotation_deg",
+    "p95_rotation_deg",
+    "median_translation",
+    "p95_translation",
+)
 """The columns with which the accuracy tables summarise a set of trials (`trials.error_statistics`)."""
 
 

@@ -57,7 +57,11 @@ def error_statistics(
     """The accuracy tables' summary of one set of trials (shared_settings.ERROR_STATISTICS); failed trials are NaN, and
     `outcomes` (from `estimate_each`) says why."""
     return {
-        "trials": len(rotation), "failed": int(np.isnan(rotation).sum()), "failures": failure_summary(outcomes),
-        "median_rotation_deg": quantile(rotation, 0.5), "p95_rotation_deg": quantile(rotation, 0.95),
-        "median_translation": quantile(translation, 0.5), "p95_translation": quantile(translation, 0.95),
-    }  # fmt: skip
+        "trials": len(rotation),
+        "failed": int(np.isnan(rotation).sum()),
+        "failures": failure_summary(outcomes),
+        "median_rotation_deg": quantile(rotation, 0.5),
+        "p95_rotation_deg": quantile(rotation, 0.95),
+        "median_translation": quantile(translation, 0.5),
+        "p95_translation": quantile(translation, 0.95),
+    }

@@ -24,8 +24,11 @@ def _pairs(expected: pd.DataFrame, actual: pd.DataFrame, output: Output, column:
     """The (expected, actual) values of `column` in the rows both tables hold, as diff matches rows: shape (n, 2)."""
     keys = list(output.identifiers)
     found = rows_by_identity(actual, keys)
-    pairs = [(row[column], found[key][1][column]) for key, (_, row) in rows_by_identity(expected, keys).items()
-             if key in found]  # fmt: skip
+    pairs = [
+        (row[column], found[key][1][column])
+        for key, (_, row) in rows_by_identity(expected, keys).items()
+        if key in found
+    ]
     return np.array(pairs, dtype=float).reshape(-1, 2)
 
 

@@ -16,22 +16,56 @@ def _bench(scenario, n, subject, median, problems=1, **info):
     }
 
 
-COMMON = {"config": "table3_large", "point_sets": 250, "noise_draws": 20, "sizes": [5, 10, 20, 30], "estimators": 5,
-          "cells": 4, "estimates": 100_000, "cpu_count": 2}  # fmt: skip
+COMMON = {
+    "config": "table3_large",
+    "point_sets": 250,
+    "noise_draws": 20,
+    "sizes": [5, 10, 20, 30],
+    "estimators": 5,
+    "cells": 4,
+    "estimates": 100_000,
+    "cpu_count": 2,
+}
 
 
 def _scale(subject, wall, workers, peaks, **more):
     rates = {"cells_per_s": 4 / wall, "estimates_per_s": 100_000 / wall}
-    return _bench("scale", 0, subject, wall, 100_000, **COMMON, **rates, wall_s=wall, workers=workers,
-                  peak_mib_per_worker=peaks, **more)  # fmt: skip
+    return _bench(
+        "scale",
+        0,
+        subject,
+        wall,
+        100_000,
+        **COMMON,
+        **rates,
+        wall_s=wall,
+        workers=workers,
+        peak_mib_per_worker=peaks,
+        **more,
+    )
 
 
 UNSET = {"OMP_NUM_THREADS": None, "OPENBLAS_NUM_THREADS": None}
 ONE = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-IN_PROCESS = _scale(Subject.SCALE_IN_PROCESS, 16.0, 1, [900.0], peak_before_mib=850.0, thread_environment=[UNSET],
-                    cell_seconds=[[5, 7.0], [10, 3.0], [20, 3.0], [30, 3.0]])  # fmt: skip
-ON_DASK = _scale(Subject.SCALE_ON_DASK, 10.0, 2, [410.0, 420.0], startup_s=4.5, thread_environment=[ONE, ONE],
-                 worker_cell_seconds=[[7.5, 1.0], [3.2, 3.1, 2.0]], differing_columns=[])  # fmt: skip
+IN_PROCESS = _scale(
+    Subject.SCALE_IN_PROCESS,
+    16.0,
+    1,
+    [900.0],
+    peak_before_mib=850.0,
+    thread_environment=[UNSET],
+    cell_seconds=[[5, 7.0], [10, 3.0], [20, 3.0], [30, 3.0]],
+)
+ON_DASK = _scale(
+    Subject.SCALE_ON_DASK,
+    10.0,
+    2,
+    [410.0, 420.0],
+    startup_s=4.5,
+    thread_environment=[ONE, ONE],
+    worker_cell_seconds=[[7.5, 1.0], [3.2, 3.1, 2.0]],
+    differing_columns=[],
+)
 
 
 def _document(*scale):

@@ -202,10 +202,16 @@ def test_a_bug_in_the_code_keeps_its_traceback(error, tmp_path, monkeypatch):
 
 
 def test_a_bug_exits_1_with_a_traceback_from_the_command_line(tmp_path):
-    code = ("import sys; from rigidbench.experiments import cli, runner; "
-            "runner.run = lambda *_, **__: {}['not a user error']; sys.exit(cli.main(sys.argv[1:]))")  # fmt: skip
-    result = subprocess.run([sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out")],
-                            capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    code = (
+        "import sys; from rigidbench.experiments import cli, runner; "
+        "runner.run = lambda *_, **__: {}['not a user error']; sys.exit(cli.main(sys.argv[1:]))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert result.returncode == 1
     assert "Traceback" in result.stderr and "KeyError: 'not a user error'" in result.stderr
 
@@ -231,8 +237,7 @@ def test_a_read_only_out_is_refused_before_any_cell(tmp_path, no_cells, capsys):
 
 
 @pytest.mark.parametrize("resume", [False, True], ids=["fresh", "resume"])
-def test_a_read_only_cell_folder_inside_a_writable_out_is_refused_before_any_cell(resume, tmp_path, no_cells,
-                                                                                    capsys):  # fmt: skip
+def test_a_read_only_cell_folder_inside_a_writable_out_is_refused_before_any_cell(resume, tmp_path, no_cells, capsys):
     from rigidbench.experiments import config, runner
     from rigidbench.experiments.cellstore import CellStore
 

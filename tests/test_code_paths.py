@@ -67,8 +67,11 @@ def two_sets(tmp_path_factory):
     configs = folder / "configs"
     configs.mkdir()
     text = (CONFIG_DIR / "table3.toml").read_text()
-    for old, new in (("point_sets = 25", "point_sets = 2"), ("noise_draws = 20", "noise_draws = 3"),
-                     ("sizes = [5, 10, 20, 30]", "sizes = [5]")):  # fmt: skip
+    for old, new in (
+        ("point_sets = 25", "point_sets = 2"),
+        ("noise_draws = 20", "noise_draws = 3"),
+        ("sizes = [5, 10, 20, 30]", "sizes = [5]"),
+    ):
         assert old in text
         text = text.replace(old, new)
     (configs / "table3.toml").write_text(text)

@@ -177,8 +177,16 @@ def test_unknown_estimator_is_a_config_error(tmp_path):
         estimator_names(experiment)
 
 
-BUNDLED = ["arun-svd", "dq", "faugeras-hebert", "horn-orthonormal", "horn-quaternion", "evo-umeyama",
-           "open3d-umeyama", "scipy-kabsch"]  # fmt: skip
+BUNDLED = [
+    "arun-svd",
+    "dq",
+    "faugeras-hebert",
+    "horn-orthonormal",
+    "horn-quaternion",
+    "evo-umeyama",
+    "open3d-umeyama",
+    "scipy-kabsch",
+]
 
 
 def test_bundled_lists_the_estimators_the_committed_configs_listed_by_name(tmp_path):

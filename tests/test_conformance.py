@@ -143,8 +143,11 @@ def test_kit_catches_wrong_answers(solver, expected_failures):
 
 def _trusts_nearly_parallel_directions(m):
     """The separate solve as it once was: the directions whenever their gap beats rounding, however small."""
-    H = np.where(~assess_matrix(m.direction_cross, m.features, m.direction_weight).undetermined[..., None, None],
-                 m.direction_cross, m.centred_cross)  # fmt: skip
+    H = np.where(
+        ~assess_matrix(m.direction_cross, m.features, m.direction_weight).undetermined[..., None, None],
+        m.direction_cross,
+        m.centred_cross,
+    )
     R = dualquat.rotation_matrix(rotation_quaternion(dualquat.product_sum(np.swapaxes(H, -1, -2)), H))
     return homogeneous(R, m.translation(R))
 

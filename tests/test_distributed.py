@@ -119,8 +119,9 @@ def _wait_for(condition: Callable[[], Any], what: str, process: subprocess.Popen
 def _start(*args: object, cwd: Path) -> subprocess.Popen:
     """`rigidbench ARGS` in the background, its output in files (a pipe nobody reads could block it)."""
     with open(cwd / "stdout.txt", "w") as stdout, open(cwd / "stderr.txt", "w") as stderr:
-        return subprocess.Popen([str(RIGIDBENCH), *map(str, args)], stdout=stdout, stderr=stderr, cwd=cwd,
-                                env=_env(cwd))  # fmt: skip
+        return subprocess.Popen(
+            [str(RIGIDBENCH), *map(str, args)], stdout=stdout, stderr=stderr, cwd=cwd, env=_env(cwd)
+        )
 
 
 def _finish(process: subprocess.Popen, cwd: Path) -> tuple[int, str, str]:
@@ -158,17 +159,42 @@ def cluster(tmp_path_factory) -> Iterator[Cluster]:
 
     def spawn(name: str, *args: object) -> None:
         with open(folder / f"{name}.log", "w") as log:
-            processes.append(subprocess.Popen([str(DASK), *map(str, args)], stdout=log, stderr=subprocess.STDOUT,
-                                              cwd=folder, env=_env(folder)))  # fmt: skip
+            processes.append(
+                subprocess.Popen(
+                    [str(DASK), *map(str, args)], stdout=log, stderr=subprocess.STDOUT, cwd=folder, env=_env(folder)
+                )
+            )
 
     try:
         # Without a dashboard the scheduler still serves HTTP routes, on 8787 unless told: any free port instead.
-        spawn("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", scheduler_file,
-              "--no-dashboard", "--dashboard-address", "127.0.0.1:0")  # fmt: skip
+        spawn(
+            "scheduler",
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--scheduler-file",
+            scheduler_file,
+            "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",
+        )
         _wait_for(lambda: _address(scheduler_file), "scheduler file", processes[0])
         for i in range(2):
-            spawn(f"worker{i}", "worker", "--scheduler-file", scheduler_file, "--nthreads", "1", "--no-dashboard",
-                  "--host", "127.0.0.1", "--local-directory", folder / f"worker{i}")  # fmt: skip
+            spawn(
+                f"worker{i}",
+                "worker",
+                "--scheduler-file",
+                scheduler_file,
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+                "--local-directory",
+                folder / f"worker{i}",
+            )
         with distributed.Client(scheduler_file=str(scheduler_file), timeout="30s") as client:
             client.wait_for_workers(2, timeout=TIMEOUT)
             yield Cluster(_address(scheduler_file), client)
@@ -307,8 +333,10 @@ def test_a_killed_worker_still_gives_the_same_files(table3, cluster, tmp_path):
 
 def test_workers_without_the_distributed_extra_say_what_to_install(tmp_path):
     # None in sys.modules makes `import dask` fail as it does where the extra is not installed.
-    code = ("import sys; sys.modules['dask'] = sys.modules['distributed'] = None; "
-            "from rigidbench.experiments.cli import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    code = (
+        "import sys; sys.modules['dask'] = sys.modules['distributed'] = None; "
+        "from rigidbench.experiments.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
     command = [sys.executable, "-c", code, "run", str(TABLE3), "--out", str(tmp_path / "out"), "--workers", "2"]
     result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=TIMEOUT)
     assert result.returncode != 0
@@ -380,8 +408,10 @@ def test_a_failing_cell_is_named_and_the_others_are_kept(monkeypatch, capsys, tm
 @pytest.mark.parametrize("where", ["in-process", "scheduler"])
 def test_missing_data_skips_the_experiment_rather_than_failing_its_cells(where, request, tmp_path):
     # MissingDataError, not a CellsFailedError listing every cell: the command line says "skipped", `reproduce` goes on.
-    one_cell = {"estimators": ["dq"], "registration": {"pairs": ["bun000<-bun045"], "frontends": ["kdtree"],
-                                                        "kiss_icp_own": False}}  # fmt: skip
+    one_cell = {
+        "estimators": ["dq"],
+        "registration": {"pairs": ["bun000<-bun045"], "frontends": ["kdtree"], "kiss_icp_own": False},
+    }
     experiment = config.load(CONFIG_DIR / "icp_bunny.toml", overrides=one_cell)
     if where == "scheduler":
         executor = dask_executor(scheduler=request.getfixturevalue("cluster").address)

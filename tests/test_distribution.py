@@ -7,10 +7,19 @@ from rigidbench.experiments import distribution
 
 @pytest.mark.parametrize(
     ("module", "extra"),
-    [("pandas", "experiments"), ("matplotlib", "experiments"), ("tqdm", "experiments"), ("open3d", "open3d"),
-     ("kiss_icp", "kiss-icp"), ("evo", "peers"), ("dask", "distributed"), ("distributed", "distributed"),
-     ("numpy", None), ("not_a_dependency", None)],
-)  # fmt: skip
+    [
+        ("pandas", "experiments"),
+        ("matplotlib", "experiments"),
+        ("tqdm", "experiments"),
+        ("open3d", "open3d"),
+        ("kiss_icp", "kiss-icp"),
+        ("evo", "peers"),
+        ("dask", "distributed"),
+        ("distributed", "distributed"),
+        ("numpy", None),
+        ("not_a_dependency", None),
+    ],
+)
 def test_a_missing_import_names_the_extra_that_provides_it(module, extra):
     assert distribution.extra_providing(module) == extra
 

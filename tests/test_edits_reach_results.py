@@ -32,8 +32,11 @@ def _shifted(source: str) -> str:
     """`source` with every return of its function `solve` wrapped in `shift(...)`, and `shift` defined."""
     lines = source.splitlines(keepends=True)
     (solve,) = [node for node in ast.parse(source).body if isinstance(node, ast.FunctionDef) and node.name == "solve"]
-    returns = sorted((node for node in ast.walk(solve) if isinstance(node, ast.Return) and node.value),
-                     key=lambda node: node.lineno, reverse=True)  # fmt: skip
+    returns = sorted(
+        (node for node in ast.walk(solve) if isinstance(node, ast.Return) and node.value),
+        key=lambda node: node.lineno,
+        reverse=True,
+    )
     assert returns, "solve returns nothing"
     for node in returns:
         value = node.value
@@ -54,8 +57,14 @@ class Copy:
         self.environment.pop("RIGIDBENCH_BACKEND", None)
 
     def cli(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True,
-                              text=True, env=self.environment, cwd=self.folder, timeout=1800)  # fmt: skip
+        return subprocess.run(
+            [sys.executable, "-m", "rigidbench.experiments.cli", *args],
+            capture_output=True,
+            text=True,
+            env=self.environment,
+            cwd=self.folder,
+            timeout=1800,
+        )
 
     def table3(self, out: str) -> subprocess.CompletedProcess:
         result = self.cli("run", str(self.package / "experiments/configs/table3.toml"), "--out", str(self.folder / out))

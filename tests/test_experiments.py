@@ -143,8 +143,10 @@ def _preempted(blocks: pd.DataFrame, table: pd.DataFrame, rng: np.random.Generat
             factor[blocks.index.get_indexer(hit)] = rng.uniform(1.5, 3.0, len(hit))
     moved = blocks.assign(**{c: blocks[c] * factor for c in ("single_s", "reference_s", "per_problem_batched_s")})
     summary = table.set_index(["estimator", "n_samples"])
-    rows = [{**summary.loc[key].to_dict(), "estimator": key[0], "n_samples": key[1], **intervals(group)}
-            for key, group in moved.groupby(["estimator", "n_samples"])]  # fmt: skip
+    rows = [
+        {**summary.loc[key].to_dict(), "estimator": key[0], "n_samples": key[1], **intervals(group)}
+        for key, group in moved.groupby(["estimator", "n_samples"])
+    ]
     return moved, pd.DataFrame(rows)[table.columns]
 
 
@@ -202,18 +204,31 @@ def test_fig4_verdicts_hold_under_preemption(whole_block):
 
 def _law_blocks(name: str, seconds: np.ndarray, sizes: list[int], spread: float) -> pd.DataFrame:
     """9 blocks per size, slowed by 0 to `spread` in equal steps (interference only adds time)."""
-    return pd.DataFrame([
-        {"estimator": name, "n_samples": n, "block": b, "single_s": t * (1 + spread * b / 8),
-         "reference_s": 1e-6, "per_problem_batched_s": t / 10}
-        for n, t in zip(sizes, seconds, strict=True) for b in range(9)
-    ])  # fmt: skip
+    return pd.DataFrame(
+        [
+            {
+                "estimator": name,
+                "n_samples": n,
+                "block": b,
+                "single_s": t * (1 + spread * b / 8),
+                "reference_s": 1e-6,
+                "per_problem_batched_s": t / 10,
+            }
+            for n, t in zip(sizes, seconds, strict=True)
+            for b in range(9)
+        ]
+    )
 
 
 def _law_table(blocks: pd.DataFrame) -> pd.DataFrame:
     from rigidbench.experiments.kinds.timing.run import intervals
 
-    return pd.DataFrame([{"estimator": name, "n_samples": n, **intervals(group)}
-                         for (name, n), group in blocks.groupby(["estimator", "n_samples"])])  # fmt: skip
+    return pd.DataFrame(
+        [
+            {"estimator": name, "n_samples": n, **intervals(group)}
+            for (name, n), group in blocks.groupby(["estimator", "n_samples"])
+        ]
+    )
 
 
 FIG4_SIZES = [3, 10, 30, 1000, 10_000, 100_000, 1_000_000]
@@ -256,8 +271,9 @@ def test_fig4_band_and_orderings_follow_their_inputs():
     # The slope's sizes: where the fitted per-sample part is at least 90% of the call.
     assert timing_report.per_sample_sizes(FIG4_SIZES, 6e-6, 25e-9) == [10_000, 100_000, 1_000_000]
     assert timing_report.per_sample_sizes(FIG4_SIZES, 6e-6, -1e-9) == []
-    rows = pd.DataFrame({"ratio": [5.0, 5.5, 20.0], "ratio_low": [4.5, 5.0, 18], "ratio_high": [5.5, 6.0, 22]},
-                        index=["a", "b", "c"])  # fmt: skip
+    rows = pd.DataFrame(
+        {"ratio": [5.0, 5.5, 20.0], "ratio_low": [4.5, 5.0, 18], "ratio_high": [5.5, 6.0, 22]}, index=["a", "b", "c"]
+    )
     assert timing_report.indistinguishable_from_fastest(rows, "ratio", "ratio_low", "ratio_high") == ["a", "b"]
     rows.loc["b", "ratio_low"] = 9.0
     assert timing_report.indistinguishable_from_fastest(rows, "ratio", "ratio_low", "ratio_high") == ["a"]
@@ -266,10 +282,26 @@ def test_fig4_band_and_orderings_follow_their_inputs():
 def test_fig4_conditions_sentence_reads_the_conditions_table():
     from rigidbench.experiments.kinds.timing import report as timing_report
 
-    rows = [("fig4", 500_000, 500_000, 1, 0.025), ("points", 1_000_000, 0, 1, 0.007),
-            ("points, all threads", 1_000_000, 0, 2, 0.0035), ("points alone", 500_000, 0, 1, 0.0035)]  # fmt: skip
-    conditions = pd.DataFrame([{"estimator": "dq", "n_samples": 1_000_000, "condition": c, "n_points": p,
-                                "n_directions": d, "threads": t, "median_s": s} for c, p, d, t, s in rows])  # fmt: skip
+    rows = [
+        ("fig4", 500_000, 500_000, 1, 0.025),
+        ("points", 1_000_000, 0, 1, 0.007),
+        ("points, all threads", 1_000_000, 0, 2, 0.0035),
+        ("points alone", 500_000, 0, 1, 0.0035),
+    ]
+    conditions = pd.DataFrame(
+        [
+            {
+                "estimator": "dq",
+                "n_samples": 1_000_000,
+                "condition": c,
+                "n_points": p,
+                "n_directions": d,
+                "threads": t,
+                "median_s": s,
+            }
+            for c, p, d, t, s in rows
+        ]
+    )
     sentence = timing_report.conditions_sentence(conditions)
     assert "25.0 ms here" in sentence and "7.0 ms on one" in sentence and "a factor 3.6 less" in sentence
     assert (

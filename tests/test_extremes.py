@@ -72,8 +72,9 @@ def test_masked_weights_and_directions(rng):
     assert rotation_error(T[:3, :3], R) < 1e-12
     directions = np.eye(3)
     measured_directions = np.ma.array(np.vstack([directions[:2] @ R.T, [0.0, 0, 5]]), mask=[[0] * 3, [0] * 3, [1] * 3])
-    T = estimators.get("dq").estimate(model, model @ R.T, model_directions=directions,
-                                      measured_directions=measured_directions)  # fmt: skip
+    T = estimators.get("dq").estimate(
+        model, model @ R.T, model_directions=directions, measured_directions=measured_directions
+    )
     assert rotation_error(T[:3, :3], R) < 1e-12  # the masked direction is not even checked for unit length
 
 

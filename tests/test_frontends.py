@@ -50,8 +50,9 @@ def test_every_estimator_in_every_front_end(small_pair, frontend, estimator):
 def test_normals_give_direction_pairs_to_estimators_that_take_them(small_pair):
     pair, start = small_pair
     with_directions = frontends.align(pair.source, pair.target, estimator="dq", init=start, voxel=8.0, normals=True)
-    points_only = frontends.align(pair.source, pair.target, estimator="open3d-umeyama", init=start, voxel=8.0,
-                                  normals=True)  # fmt: skip
+    points_only = frontends.align(
+        pair.source, pair.target, estimator="open3d-umeyama", init=start, voxel=8.0, normals=True
+    )
     assert with_directions.ignored == () and points_only.ignored == ("directions",)
     assert _errors(with_directions.transform, pair.T_target_source)[0] < 1.0
     assert np.abs(with_directions.transform - points_only.transform).max() > 1e-6  # the normals changed the answer
@@ -61,12 +62,14 @@ def test_kiss_icp_front_end_matches_kiss_icp_own_registration(small_pair):
     from rigidbench.experiments.frontends.kiss import kiss_icp_own
 
     pair, start = small_pair
-    ours = frontends.align(pair.source, pair.target, estimator="dq", frontend="kiss-icp", init=start, voxel=8.0,
-                           max_iterations=200)  # fmt: skip
+    ours = frontends.align(
+        pair.source, pair.target, estimator="dq", frontend="kiss-icp", init=start, voxel=8.0, max_iterations=200
+    )
     theirs = kiss_icp_own(pair.source, pair.target, start, voxel=8.0)
     assert _errors(ours.transform, theirs)[0] < 0.02
-    unweighted = frontends.align(pair.source, pair.target, estimator="open3d-umeyama", frontend="kiss-icp",
-                                 init=start, voxel=8.0)  # fmt: skip
+    unweighted = frontends.align(
+        pair.source, pair.target, estimator="open3d-umeyama", frontend="kiss-icp", init=start, voxel=8.0
+    )
     assert unweighted.ignored == ("weights",)
 
 
@@ -161,16 +164,26 @@ def test_bunny_pair_from_a_perturbed_start(estimator):
     R = rotation_about(rng.standard_normal(3), np.radians(10))
     shift = rng.standard_normal(3)
     start = pair.T_target_source @ homogeneous(R, centroid - R @ centroid + 0.01 * shift / np.linalg.norm(shift))
-    result = frontends.align(pair.source, pair.target, estimator=estimator, frontend="kdtree", init=start,
-                             voxel=0.002, max_iterations=200)  # fmt: skip
+    result = frontends.align(
+        pair.source, pair.target, estimator=estimator, frontend="kdtree", init=start, voxel=0.002, max_iterations=200
+    )
     rotation, translation = _errors(result.transform, pair.T_target_source)
     assert rotation < 1.0 and translation < 0.002, (rotation, translation)
 
 
 def test_global_registration_recovers_the_3dmatch_pair():
     pair = _real(datasets.threedmatch_pair)
-    result = frontends.align(pair.source, pair.target, estimator="dq", frontend="open3d", global_registration=True,
-                             voxel=0.025, feature_voxel=0.025, seed=6, max_iterations=200)  # fmt: skip
+    result = frontends.align(
+        pair.source,
+        pair.target,
+        estimator="dq",
+        frontend="open3d",
+        global_registration=True,
+        voxel=0.025,
+        feature_voxel=0.025,
+        seed=6,
+        max_iterations=200,
+    )
     rotation, translation = _errors(result.transform, pair.T_target_source)
     assert rotation < 15 and translation < 0.3, (rotation, translation)
     assert _errors(np.eye(4), pair.T_target_source)[0] > 15  # the identity start was outside the thresholds
@@ -186,7 +199,7 @@ def test_registration_experiment_records_runs_history_and_failures(tmp_path, mon
         "estimators": ["dq", "open3d-umeyama"],
         "registration": {"synthetic_points": 2000, "frontends": ["kdtree", "kiss-icp"], "voxel": 8.0},
     }
-    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml", overrides=overrides)  # fmt: skip
+    experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml", overrides=overrides)
     real_align = frontends.align
 
     def failing_for_open3d(*args, estimator, frontend, **kwargs):

@@ -98,8 +98,12 @@ def test_uncentred_differs_with_a_translation_and_agrees_with_both_centroids_at_
 
 def test_no_reflection_returns_the_mirror_the_correction_removes():
     model, measured = _problem(5, noise=0.5)
-    np.testing.assert_allclose(_estimate("historical-svd-no-reflection", model, measured),
-                               _estimate("arun-svd", model, measured), rtol=0, atol=1e-10)  # fmt: skip
+    np.testing.assert_allclose(
+        _estimate("historical-svd-no-reflection", model, measured),
+        _estimate("arun-svd", model, measured),
+        rtol=0,
+        atol=1e-10,
+    )
     mirrored = apply(T_TRUE, model * [1.0, 1.0, -1.0])
     R = no_reflection.solve(estimators.validate(model, mirrored).moments)[:3, :3]
     assert np.isclose(np.linalg.det(R), -1.0) and np.allclose(R.T @ R, np.eye(3), atol=1e-12)
@@ -139,8 +143,12 @@ def test_the_variants_that_keep_the_rotation_angle_by_construction():
     # Table 3 reports only theta for the rotation: these keep it exactly, the transposed one by reversing the axis.
     model, measured = _problem(10, noise=0.5, batch=(20,))
     theta = _angle(_estimate("arun-svd", model, measured))
-    for name in ("historical-svd-transposed", "historical-svd-transposed-translation",
-                 "historical-svd-translation-first-point", "historical-svd-no-reflection"):  # fmt: skip
+    for name in (
+        "historical-svd-transposed",
+        "historical-svd-transposed-translation",
+        "historical-svd-translation-first-point",
+        "historical-svd-no-reflection",
+    ):
         np.testing.assert_allclose(_angle(_estimate(name, model, measured)), theta, rtol=0, atol=1e-12, err_msg=name)
     assert np.abs(_angle(_estimate("historical-svd-uncentred", model, measured)) - theta).max() > 1e-6
 

@@ -132,8 +132,9 @@ def _hostile(tmp_path: Path) -> Hostile:
 
 @pytest.mark.parametrize("resume", [False, True], ids=["fresh", "resume"])
 @pytest.mark.parametrize("command", ["run", "reproduce"])
-def test_a_hostile_results_folder_runs_nothing_and_changes_nothing_outside(command, resume, tmp_path, monkeypatch,
-                                                                          capsys):  # fmt: skip
+def test_a_hostile_results_folder_runs_nothing_and_changes_nothing_outside(
+    command, resume, tmp_path, monkeypatch, capsys
+):
     hostile = _hostile(tmp_path)
     before = hostile.outside_state()
     resuming = ["--resume"] if resume else []
@@ -155,8 +156,9 @@ def test_a_hostile_results_folder_runs_nothing_and_changes_nothing_outside(comma
 
 @pytest.mark.parametrize("level", [1, 2, 3], ids=["store", "experiment", "config"])
 @pytest.mark.parametrize("command", ["run", "reproduce"])
-def test_cell_folders_that_are_links_out_of_out_are_refused_before_any_cell(command, level, tmp_path, monkeypatch,
-                                                                           capsys):  # fmt: skip
+def test_cell_folders_that_are_links_out_of_out_are_refused_before_any_cell(
+    command, level, tmp_path, monkeypatch, capsys
+):
     path = _tiny_config(tmp_path / "configs")
     experiment = config.load(path)
     out, outside = tmp_path / "out", tmp_path / "outside"
@@ -269,8 +271,23 @@ def fresh(tmp_path_factory) -> dict[str, bytes]:
 
 
 def test_a_cell_round_trips_bit_for_bit_and_refuses_what_json_cannot_hold():
-    values = [float("nan"), float("inf"), -float("inf"), -0.0, 5e-324, 0.1, 1 / 3, np.float64(2.5e-300), np.int64(-7),
-              2**70, np.bool_(True), False, None, "café", np.str_("x")]  # fmt: skip
+    values = [
+        float("nan"),
+        float("inf"),
+        -float("inf"),
+        -0.0,
+        5e-324,
+        0.1,
+        1 / 3,
+        np.float64(2.5e-300),
+        np.int64(-7),
+        2**70,
+        np.bool_(True),
+        False,
+        None,
+        "café",
+        np.str_("x"),
+    ]
     stored = round_trip({"sd": [{f"c{i}": value for i, value in enumerate(values)}]})["sd"][0]
     for i, value in enumerate(values):
         back = stored[f"c{i}"]
@@ -387,8 +404,9 @@ def test_the_code_hash_covers_every_file_of_the_packages_but_caches(tmp_path):
 
     def code_hash() -> str:
         env = {**os.environ, "PYTHONPATH": str(tmp_path)}
-        result = subprocess.run([sys.executable, "-c", CODE_HASH], capture_output=True, text=True, cwd=tmp_path,
-                                env=env, check=True)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-c", CODE_HASH], capture_output=True, text=True, cwd=tmp_path, env=env, check=True
+        )
         return result.stdout.strip()
 
     original = code_hash()

@@ -47,16 +47,18 @@ def test_a_projects_own_estimators_and_experiments_do_not_shadow_the_suite(tmp_p
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=True)
     suite = Path(rigidbench.estimators.__file__).resolve().parents[1]
     assert all(Path(f).resolve().is_relative_to(suite) for f in result.stdout.split()), result.stdout
-    listed = subprocess.run([Path(sys.executable).with_name("rigidbench"), "list"], capture_output=True, text=True,
-                            cwd=tmp_path)  # fmt: skip
+    listed = subprocess.run(
+        [Path(sys.executable).with_name("rigidbench"), "list"], capture_output=True, text=True, cwd=tmp_path
+    )
     assert listed.returncode == 0 and "\ndq " in "\n" + listed.stdout, listed.stderr
 
 
 def test_the_installed_suite_is_importable_only_as_rigidbench(tmp_path):
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     for name in ("estimators", "experiments"):
-        result = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True,
-                                cwd=tmp_path, env=env)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-c", f"import {name}"], capture_output=True, text=True, cwd=tmp_path, env=env
+        )
         assert result.returncode != 0 and f"No module named '{name}'" in result.stderr, result.stderr
     # What the distribution installs: one top-level package, and (from a wheel) only modules inside it.
     assert metadata.distribution("rigidbench").read_text("top_level.txt").split() == ["rigidbench"]

@@ -30,16 +30,22 @@ def _draws(module: str) -> bool:
 
 
 def test_every_module_is_probed():
-    assert {"rigidbench.experiments.report", "rigidbench.experiments.benchmarks", "rigidbench.experiments.figures",
-            "rigidbench.experiments.diff", "rigidbench.experiments.kinds.noise.report"} <= set(MODULES)  # fmt: skip
+    assert {
+        "rigidbench.experiments.report",
+        "rigidbench.experiments.benchmarks",
+        "rigidbench.experiments.figures",
+        "rigidbench.experiments.diff",
+        "rigidbench.experiments.kinds.noise.report",
+    } <= set(MODULES)
     assert sum(map(_draws, MODULES)) >= 9
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("module", MODULES)
 def test_importing_a_module_loads_no_entry_point_and_no_unneeded_matplotlib(module):
-    found = json.loads(subprocess.run([sys.executable, "-c", PROBE, module], capture_output=True, text=True,
-                                      check=True).stdout)  # fmt: skip
+    found = json.loads(
+        subprocess.run([sys.executable, "-c", PROBE, module], capture_output=True, text=True, check=True).stdout
+    )
     assert found["entry_points"] == [], f"importing {module} loaded the entry points {found['entry_points']}"
     if not _draws(module):
         assert not found["matplotlib"], f"importing {module} imported matplotlib, which it does not draw with"

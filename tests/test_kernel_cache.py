@@ -37,8 +37,14 @@ print(repr(np.asarray(T).reshape(-1, 16)[0].tolist()))
 def _run(cache: Path, step: str) -> subprocess.CompletedProcess:
     environment = {**os.environ, "RIGIDBENCH_CACHE_DIR": str(cache), "PYTHONFAULTHANDLER": "1"}
     environment.pop("RIGIDBENCH_BACKEND", None)
-    return subprocess.run([sys.executable, "-c", _SCRIPT.format(step=STEPS[step])], capture_output=True, text=True,
-                          env=environment, cwd=ROOT, timeout=900)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-c", _SCRIPT.format(step=STEPS[step])],
+        capture_output=True,
+        text=True,
+        env=environment,
+        cwd=ROOT,
+        timeout=900,
+    )
 
 
 def _kernels_folder(cache: Path) -> Path:

@@ -86,8 +86,11 @@ print(json.dumps([done, sorted(m for m in sys.modules if m.endswith(".run"))]))
 
 
 def check_report_renders_from_the_committed_results_alone(kind: Kind) -> None:
-    result = subprocess.run([sys.executable, "-c", RENDER, kind.name, str(RESULTS_DIR), str(RESULTS_DIR / "paper")],
-                            capture_output=True, text=True)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-c", RENDER, kind.name, str(RESULTS_DIR), str(RESULTS_DIR / "paper")],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     rendered, run_modules = json.loads(result.stdout)
     assert rendered, f"no committed results of the {kind.name} kind"
@@ -104,8 +107,17 @@ def test_kind(kind: Kind, check) -> None:
 
 
 def test_kinds_are_discovered_in_their_order():
-    assert list(KINDS) == ["monte-carlo", "readings", "geometry-sensitivity", "historical-svd", "timing",
-                           "noise-sweep", "degenerate", "mixed", "registration"]  # fmt: skip
+    assert list(KINDS) == [
+        "monte-carlo",
+        "readings",
+        "geometry-sensitivity",
+        "historical-svd",
+        "timing",
+        "noise-sweep",
+        "degenerate",
+        "mixed",
+        "registration",
+    ]
     folders = {path.parent.name for path in Path(kinds.__file__).parent.glob("*/__init__.py")}
     assert {kind.package.rsplit(".", 1)[1] for kind in KINDS.values()} == folders
 
@@ -178,8 +190,14 @@ def test_a_new_kind_is_one_folder_and_one_config(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(tmp_path / "code"), "RIGIDBENCH_BACKEND": "numpy"}
 
     def cli(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True,
-                              text=True, env=env, cwd=tmp_path, timeout=600)  # fmt: skip
+        return subprocess.run(
+            [sys.executable, "-m", "rigidbench.experiments.cli", *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=600,
+        )
 
     ran = cli("run", str(config), "--out", str(tmp_path / "results"))
     assert ran.returncode == 0, ran.stderr[-3000:]

@@ -23,9 +23,11 @@ from rigidbench.experiments.report_context import ReportContext
 SMALL = {
     "noise": {"sizes": [4, 100], "noise_study": {"levels": [0.0, 1e-6, 1e-2], "trials": 20}},
     # Four cells per weight, so that a departure from first order can be told from chance.
-    "mixed": {"sizes": [3, 10], "mixed_study": {"direction_counts": [3, 12], "direction_weights": [0.01, 10000.0],
-                                                "trials": 40}},
-}  # fmt: skip
+    "mixed": {
+        "sizes": [3, 10],
+        "mixed_study": {"direction_counts": [3, 12], "direction_weights": [0.01, 10000.0], "trials": 40},
+    },
+}
 
 
 def small(name: str) -> Experiment:

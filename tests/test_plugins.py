@@ -110,8 +110,9 @@ def site(tmp_path_factory) -> Path:
 
 def _rigidbench(site: Path, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True, text=True,
-                          env=env, cwd=ROOT)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "rigidbench.experiments.cli", *args], capture_output=True, text=True, env=env, cwd=ROOT
+    )
 
 
 def test_the_registry_survives_a_clash_and_a_failing_import(site):
@@ -150,8 +151,9 @@ def test_the_kit_names_each_broken_plugin_and_stops_at_a_broken_contract(site, n
 
 
 def test_a_plugins_own_error_is_an_estimator_failure_not_a_user_error(site, tmp_path):
-    run = _rigidbench(site, "run", "experiments/configs/table3.toml", "--estimators", "dq,broken-value-error",
-                      "--out", str(tmp_path))  # fmt: skip
+    run = _rigidbench(
+        site, "run", "experiments/configs/table3.toml", "--estimators", "dq,broken-value-error", "--out", str(tmp_path)
+    )
     assert run.returncode == 3
     assert "Traceback" in run.stderr and "ValueError: need at least 5 points" in run.stderr
     assert "estimator 'broken-value-error' (package broken-plugins 0.1) failed" in run.stderr
@@ -185,11 +187,21 @@ def test_committed_results_do_not_depend_on_installed_plugins(site, tmp_path):
     diff = _rigidbench(site, "diff", "results", str(tmp_path), "--configs", str(configs))
     assert diff.returncode == 0, diff.stdout + diff.stderr
     suite = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests/test_conformance.py",
-         "tests/test_cli.py::test_check_unknown_name_says_what_exists"],
-        capture_output=True, text=True, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "tests/test_conformance.py",
+            "tests/test_cli.py::test_check_unknown_name_says_what_exists",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])},
-    )  # fmt: skip
+    )
     assert suite.returncode == 0, suite.stdout[-3000:]
 
 
@@ -198,10 +210,21 @@ def test_evaluate_writes_a_report_card_with_the_plugins_package(tmp_path):
 
     site = tmp_path / "site"
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--no-index",
-         "--target", str(site), str(ROOT / "examples" / "rigidbench-example-plugin")],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(site),
+            str(ROOT / "examples" / "rigidbench-example-plugin"),
+        ],
         check=True,
-    )  # fmt: skip
+    )
     out = tmp_path / "evaluation"
     result = _rigidbench(site, "evaluate", "kabsch-example", "--experiments", "table3", "--out", str(out))
     assert result.returncode == 0, result.stdout + result.stderr

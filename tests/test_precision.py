@@ -24,11 +24,13 @@ pytestmark = pytest.mark.usefixtures("each_backend")
 def _rational_rotation(q) -> tuple[np.ndarray, int]:
     """(M, N) with R = M / N the rotation of the integer quaternion q = (x, y, z, w), M integer."""
     x, y, z, w = (int(v) for v in q)
-    M = np.array([
-        [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-    ])  # fmt: skip
+    M = np.array(
+        [
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ]
+    )
     return M, x * x + y * y + z * z + w * w
 
 
@@ -188,8 +190,12 @@ def test_the_separate_solve_refuses_or_warns_when_neither_feature_set_is_precise
     model = rng.uniform(-1, 1, (10, 3)) * [1, 3e-5, 3e-5]
     directions = _unit([0.0, 1.0, 0.0] + 1e-7 * rng.standard_normal((3, 3)))
     R = random_rotations(rng)
-    inputs = {"model_points": model, "measured_points": model @ R.T, "model_directions": directions,
-              "measured_directions": _unit(directions @ R.T)}  # fmt: skip
+    inputs = {
+        "model_points": model,
+        "measured_points": model @ R.T,
+        "model_directions": directions,
+        "measured_directions": _unit(directions @ R.T),
+    }
     separate = estimators.get("faugeras-hebert")
     with pytest.raises(DegenerateInputError, match="neither the directions nor the points alone"):
         separate.estimate(**inputs)

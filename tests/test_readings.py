@@ -67,8 +67,9 @@ def test_the_origins_are_the_box_corners_centre_and_centroid():
 def test_the_first_order_model_matches_full_monte_carlo(n, sampling):
     """Every reading's distribution from the model against replications with real estimates (the exact check of
     the results, smaller): a two-sample KS test per cell, with the rejections a 1% test allows by chance."""
-    experiment = load(CONFIG_DIR / "table3_readings.toml",
-                      overrides={"readings": {"replications": 4000, "exact_replications": 300}})  # fmt: skip
+    experiment = load(
+        CONFIG_DIR / "table3_readings.toml", overrides={"readings": {"replications": 4000, "exact_replications": 300}}
+    )
     model = readings.first_order_aggregates(experiment, n, sampling)
     exact = readings.exact_aggregates(experiment, n, sampling)
     p = np.array([stats.ks_2samp(exact[key][:, i], model[key][:, i]).pvalue for key in model for i in range(4)])
@@ -81,8 +82,9 @@ def test_the_first_order_model_matches_full_monte_carlo(n, sampling):
 
 def test_a_model_that_is_wrong_fails_that_check():
     """The same check has power: the model at 10% more noise is rejected in most cells."""
-    experiment = load(CONFIG_DIR / "table3_readings.toml",
-                      overrides={"readings": {"replications": 2000, "exact_replications": 200}})  # fmt: skip
+    experiment = load(
+        CONFIG_DIR / "table3_readings.toml", overrides={"readings": {"replications": 2000, "exact_replications": 200}}
+    )
     louder = load(
         CONFIG_DIR / "table3_readings.toml",
         overrides={"readings": {"replications": 2000, "exact_replications": 200}, "noise": {"sigma": 0.55}},
@@ -117,9 +119,10 @@ def test_holm_adjusts_step_down_and_keeps_order():
 
 
 def _column(published: np.ndarray, replicated: np.ndarray) -> dict:
-    rows = [{"N": n, "parameter": p, "published": float(v), "reproduced": True}
-            for (n, p), v in zip([(10, "x"), (10, "theta_deg"), (30, "x"), (30, "theta_deg")], published,
-                                 strict=True)]  # fmt: skip
+    rows = [
+        {"N": n, "parameter": p, "published": float(v), "reproduced": True}
+        for (n, p), v in zip([(10, "x"), (10, "theta_deg"), (30, "x"), (30, "theta_deg")], published, strict=True)
+    ]
     values = {10: replicated[0], 30: replicated[1]}
     return readings.column_statistics(rows, values, EXPERIMENT)
 
@@ -132,8 +135,12 @@ def test_the_sigma_interval_holds_exactly_the_sigmas_where_the_column_fits():
     out = _column(published, replicated)
     assert out["sigma_best"] == pytest.approx(SIGMA * 1.3, rel=0.02)  # a column 1.3x higher: 1.3x the noise
     assert out["sigma_low"] < out["sigma_best"] < out["sigma_high"]
-    for sigma, fits in [(out["sigma_low"] * 0.99, False), (out["sigma_low"] * 1.01, True),
-                        (out["sigma_high"] * 0.99, True), (out["sigma_high"] * 1.01, False)]:  # fmt: skip
+    for sigma, fits in [
+        (out["sigma_low"] * 0.99, False),
+        (out["sigma_low"] * 1.01, True),
+        (out["sigma_high"] * 0.99, True),
+        (out["sigma_high"] * 1.01, False),
+    ]:
         shifted = _column(published * SIGMA / sigma, replicated)
         assert (shifted["column_p"] >= 0.05) == fits, sigma
     # A column whose shape no sigma fixes: one cell far low, one far high.
@@ -147,19 +154,59 @@ def _frames():
         for origin in ORIGINS:
             for sampling in ("without", "with"):
                 for method in ("SVD", "DQ"):
-                    rows.append({"aggregation": aggregation, "origin": origin, "sampling": sampling, "N": 10,
-                                 "parameter": "x", "method": method, "published": 0.133, "median": 0.25,
-                                 "low": 0.23, "high": 0.28, "range_relative_se": 0.001, "p_value": 1e-4,
-                                 "reproduced": aggregation == "single_set" and origin == "centroid"})  # fmt: skip
-                    columns.append({"aggregation": aggregation, "origin": origin, "sampling": sampling,
-                                    "method": method, "cells": 16, "reproduced_cells": 3, "column_distance": 5.0,
-                                    "column_p": 1e-4, "theta_ratio_published": 1.24, "theta_ratio_median": 1.7,
-                                    "theta_ratio_low": 1.5, "theta_ratio_high": 2.0, "theta_ratio_reproduced": False,
-                                    "sigma_best": 0.35, "sigma_low": np.nan, "sigma_high": np.nan,
-                                    "sigma_best_p": 1e-4})  # fmt: skip
-    limits = pd.DataFrame([{"aggregation": a, "methods": "DQ", "N": 10, "parameter": "x", "published": 0.133,
-                            "limit": 0.158, "probability_at_most": 1e-6, "probability_holm": 3e-5}
-                           for a in AGGREGATIONS])  # fmt: skip
+                    rows.append(
+                        {
+                            "aggregation": aggregation,
+                            "origin": origin,
+                            "sampling": sampling,
+                            "N": 10,
+                            "parameter": "x",
+                            "method": method,
+                            "published": 0.133,
+                            "median": 0.25,
+                            "low": 0.23,
+                            "high": 0.28,
+                            "range_relative_se": 0.001,
+                            "p_value": 1e-4,
+                            "reproduced": aggregation == "single_set" and origin == "centroid",
+                        }
+                    )
+                    columns.append(
+                        {
+                            "aggregation": aggregation,
+                            "origin": origin,
+                            "sampling": sampling,
+                            "method": method,
+                            "cells": 16,
+                            "reproduced_cells": 3,
+                            "column_distance": 5.0,
+                            "column_p": 1e-4,
+                            "theta_ratio_published": 1.24,
+                            "theta_ratio_median": 1.7,
+                            "theta_ratio_low": 1.5,
+                            "theta_ratio_high": 2.0,
+                            "theta_ratio_reproduced": False,
+                            "sigma_best": 0.35,
+                            "sigma_low": np.nan,
+                            "sigma_high": np.nan,
+                            "sigma_best_p": 1e-4,
+                        }
+                    )
+    limits = pd.DataFrame(
+        [
+            {
+                "aggregation": a,
+                "methods": "DQ",
+                "N": 10,
+                "parameter": "x",
+                "published": 0.133,
+                "limit": 0.158,
+                "probability_at_most": 1e-6,
+                "probability_holm": 3e-5,
+            }
+            for a in AGGREGATIONS
+        ]
+    )
     return pd.DataFrame(rows), pd.DataFrame(columns), limits
 
 

@@ -16,15 +16,20 @@ POINTS = np.array([[0.0, 1.5, -2.0], [3.25, 4.0, 5.5], [-1.0, -2.0, 0.125]])
 
 
 def _header(fmt: str, before: str = "", after: str = "") -> bytes:
-    return (f"ply\nformat {fmt} 1.0\ncomment test\n{before}element vertex 3\nproperty float x\nproperty float y\n"
-            f"property float z\nproperty uchar intensity\n{after}end_header\n").encode()  # fmt: skip
+    return (
+        f"ply\nformat {fmt} 1.0\ncomment test\n{before}element vertex 3\nproperty float x\nproperty float y\n"
+        f"property float z\nproperty uchar intensity\n{after}end_header\n"
+    ).encode()
 
 
 def test_ascii_ply_with_an_extra_element_after_the_vertices(tmp_path):
     path = tmp_path / "a.ply"
     rows = "".join(f"{x} {y} {z} 7\n" for x, y, z in POINTS)
-    path.write_bytes(_header("ascii", after="element range_grid 2\nproperty list uchar int vertex_indices\n")
-                     + rows.encode() + b"1 0\n0\n")  # fmt: skip
+    path.write_bytes(
+        _header("ascii", after="element range_grid 2\nproperty list uchar int vertex_indices\n")
+        + rows.encode()
+        + b"1 0\n0\n"
+    )
     np.testing.assert_array_equal(read_scan(path), POINTS)
 
 
@@ -125,8 +130,10 @@ def _ply(fmt: str, declared: int = 3, after: str = "", points: np.ndarray = POIN
     """A PLY of `points` (with an intensity) whose header declares `declared` vertices, then the list element
     `after` names in LIST_ELEMENTS."""
     element, lists = LIST_ELEMENTS[after]
-    header = (f"ply\nformat {fmt} 1.0\nelement vertex {declared}\nproperty float x\nproperty float y\n"
-              f"property float z\nproperty uchar intensity\n{element}end_header\n").encode()  # fmt: skip
+    header = (
+        f"ply\nformat {fmt} 1.0\nelement vertex {declared}\nproperty float x\nproperty float y\n"
+        f"property float z\nproperty uchar intensity\n{element}end_header\n"
+    ).encode()
     order = FORMATS[fmt]
     if order is None:
         rows = "".join(f"{x} {y} {z} 7\n" for x, y, z in points)
@@ -205,8 +212,10 @@ def test_binary_faces_of_mixed_lengths_are_skipped_item_by_item(tmp_path, fmt):
     order = FORMATS[fmt]
     header = _ply(fmt).split(b"end_header\n")[0] + b"element face 3\nproperty list uchar int vertex_indices\n"
     header += b"property uchar flag\nend_header\n"
-    faces = b"".join(np.array([len(v)], "u1").tobytes() + np.array(v, order + "i4").tobytes() + b"\x01"
-                     for v in ([0, 1, 2], [2, 1, 0], [0, 1, 2, 0]))  # fmt: skip
+    faces = b"".join(
+        np.array([len(v)], "u1").tobytes() + np.array(v, order + "i4").tobytes() + b"\x01"
+        for v in ([0, 1, 2], [2, 1, 0], [0, 1, 2, 0])
+    )
     vertices = _ply(fmt).split(b"end_header\n")[1]
     path = tmp_path / "a.ply"
     path.write_bytes(header + vertices + faces)
@@ -228,13 +237,34 @@ def test_list_element_before_the_vertices(tmp_path, fmt):
     np.testing.assert_array_equal(read_scan(path), POINTS)
 
 
-@pytest.mark.parametrize("name", ["char", "uchar", "short", "ushort", "int", "uint", "float", "double", "int8",
-                                  "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name",
+    [
+        "char",
+        "uchar",
+        "short",
+        "ushort",
+        "int",
+        "uint",
+        "float",
+        "double",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "float32",
+        "float64",
+    ],
+)
 @pytest.mark.parametrize("fmt", list(FORMATS))
 def test_every_ply_scalar_type(tmp_path, fmt, name):
     points = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 120]])
-    header = (f"ply\nformat {fmt} 1.0\nelement vertex 3\nproperty {name} nx\nproperty {name} z\nproperty {name} y\n"
-              f"property {name} x\nend_header\n").encode()  # fmt: skip
+    header = (
+        f"ply\nformat {fmt} 1.0\nelement vertex 3\nproperty {name} nx\nproperty {name} z\nproperty {name} y\n"
+        f"property {name} x\nend_header\n"
+    ).encode()
     if fmt == "ascii":
         data = "".join(f"9 {z} {y} {x}\n" for x, y, z in points).encode()
     else:
@@ -246,9 +276,11 @@ def test_every_ply_scalar_type(tmp_path, fmt, name):
 
 def test_extra_vertex_properties_and_utf8_comments(tmp_path):
     path = tmp_path / "a.ply"
-    path.write_bytes("ply\nformat ascii 1.0\ncomment made by Müller\nelement vertex 1\nproperty float nx\n"
-                     "property float ny\nproperty float nz\nproperty float x\nproperty float y\nproperty float z\n"
-                     "property float intensity\nend_header\n0 0 1 4 5 6 0.5\n".encode())  # fmt: skip
+    path.write_bytes(
+        "ply\nformat ascii 1.0\ncomment made by Müller\nelement vertex 1\nproperty float nx\n"
+        "property float ny\nproperty float nz\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float intensity\nend_header\n0 0 1 4 5 6 0.5\n".encode()
+    )
     np.testing.assert_array_equal(read_scan(path), [[4.0, 5.0, 6.0]])
 
 
@@ -271,8 +303,10 @@ def test_extra_vertex_properties_and_utf8_comments(tmp_path):
 )
 def test_ply_header_errors(tmp_path, header, match):
     path = tmp_path / "a.ply"
-    path.write_bytes(b"ply\n" + header.encode("latin-1") + b"property float x\nproperty float y\nproperty float z\n"
-                     b"end_header\n0 0 0\n1 1 1\n2 2 2\n")  # fmt: skip
+    path.write_bytes(
+        b"ply\n" + header.encode("latin-1") + b"property float x\nproperty float y\nproperty float z\n"
+        b"end_header\n0 0 0\n1 1 1\n2 2 2\n"
+    )
     _refused(path, match)
 
 
@@ -377,8 +411,9 @@ def test_binary_pcd_with_padding_fields_and_counts(tmp_path):
     record = np.dtype([("_", "<u1", (3,)), ("x", "<f8"), ("y", "<f4"), ("__", "<u2", (2,)), ("z", "<i4")])
     table = np.zeros(2, record)
     table["x"], table["y"], table["z"] = [1.5, -2], [3, 4], [5, -6]
-    header = (b"FIELDS _ x y _ z\nSIZE 1 8 4 2 4\nTYPE U F F U I\nCOUNT 3 1 1 2 1\nWIDTH 2\nHEIGHT 1\n"
-              b"POINTS 2\nDATA binary\n")  # fmt: skip
+    header = (
+        b"FIELDS _ x y _ z\nSIZE 1 8 4 2 4\nTYPE U F F U I\nCOUNT 3 1 1 2 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n"
+    )
     path = tmp_path / "a.pcd"
     path.write_bytes(header + table.tobytes())
     np.testing.assert_array_equal(read_scan(path), [[1.5, 3, 5], [-2, 4, -6]])
@@ -503,8 +538,12 @@ def test_real_scans_load_with_their_point_counts():
         "reconstruction/bun_zipper_res4": 453,
     }
     counts = {f"stanford_bunny/{name}.ply": count for name, count in bunny.items()}
-    counts |= {"small_gicp/source.ply": 69792, "small_gicp/target.ply": 69088,
-               "geotransformer_3dmatch_demo/src.npy": 15953, "geotransformer_3dmatch_demo/ref.npy": 18977}  # fmt: skip
+    counts |= {
+        "small_gicp/source.ply": 69792,
+        "small_gicp/target.ply": 69088,
+        "geotransformer_3dmatch_demo/src.npy": 15953,
+        "geotransformer_3dmatch_demo/ref.npy": 18977,
+    }
     if not all((root / name).is_file() for name in counts):
         pytest.skip(f"the scans are not all in {root}")
     assert {name: len(read_scan(root / name)) for name in counts} == counts

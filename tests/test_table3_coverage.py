@@ -23,8 +23,10 @@ def _replicated_set_sds(experiment, n: int) -> tuple[np.ndarray, np.ndarray]:
     first-order sds."""
     out, first_order = [], []
     for start in range(0, REPLICATIONS, run.SPREAD_CHUNK):
-        draws = [table3_draws.protocol_draws(experiment, n, COVERAGE_STREAM, r)
-                 for r in range(start, min(start + run.SPREAD_CHUNK, REPLICATIONS))]  # fmt: skip
+        draws = [
+            table3_draws.protocol_draws(experiment, n, COVERAGE_STREAM, r)
+            for r in range(start, min(start + run.SPREAD_CHUNK, REPLICATIONS))
+        ]
         model_points, measured = np.stack([d[0] for d in draws]), np.stack([d[1] for d in draws])
         parameters = statistics.estimated_parameters(estimators.get("dq").estimate(model_points[:, :, None], measured))
         out.append(statistics.set_sd(parameters, experiment.settings.aggregation.ddof))
@@ -38,9 +40,13 @@ def test_the_table3_interval_covers_the_expected_aggregate(n):
     experiment = load(CONFIG_DIR / "table3.toml")
     set_sds, first_order = _replicated_set_sds(experiment, n)
     settings = experiment.settings
-    population = prediction.population_set_sd(scenes.rng_for(experiment, n, run.POPULATION_STREAM),
-                                              scenes.model_of(settings.scene).vertices, n,
-                                              scenes.true_motion(settings.motion), settings.noise.sigma)  # fmt: skip
+    population = prediction.population_set_sd(
+        scenes.rng_for(experiment, n, run.POPULATION_STREAM),
+        scenes.model_of(settings.scene).vertices,
+        n,
+        scenes.true_motion(settings.motion),
+        settings.noise.sigma,
+    )
     # The target: the aggregate's expectation, the grand mean of the replications (each weighs 1/1000 in it, and
     # its own error, 3% of the aggregate's sd, moves the coverage by far less than the band below).
     target = set_sds.mean(axis=1).mean(axis=0)

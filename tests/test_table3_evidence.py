@@ -151,8 +151,9 @@ def test_the_conditional_distribution_matches_simulation(value):
 
 @pytest.fixture(scope="module")
 def table3_tables():
-    experiment = load(CONFIG_DIR / "table3.toml", overrides={"sizes": [5, 10, 20, 30],
-                                                                "estimators": ["dq", "arun-svd"]})  # fmt: skip
+    experiment = load(
+        CONFIG_DIR / "table3.toml", overrides={"sizes": [5, 10, 20, 30], "estimators": ["dq", "arun-svd"]}
+    )
     return experiment, runner.tables(experiment, ["dq", "arun-svd"])
 
 
@@ -236,12 +237,26 @@ def test_the_reproduce_verdicts_follow_the_ranges(table3_tables):
 def test_the_readings_study_replaces_the_seed_spread_when_present(table3_tables):
     _, tables = table3_tables
     sizes = sorted(set(tables["seeds"].n_points))
-    readings = pd.DataFrame([
-        {"aggregation": aggregation, "origin": "corner", "sampling": "without", "N": n, "parameter": "x",
-         "method": "DQ", "published": 0.133, "median": 0.25, "low": low, "high": 0.3, "p_value": 0.5,
-         "reproduced": reproduced}
-        for n in sizes for aggregation, low, reproduced in (("mean_sd_ddof1", 0.1, True), ("median_sd", 0.2, False))
-    ])  # fmt: skip
+    readings = pd.DataFrame(
+        [
+            {
+                "aggregation": aggregation,
+                "origin": "corner",
+                "sampling": "without",
+                "N": n,
+                "parameter": "x",
+                "method": "DQ",
+                "published": 0.133,
+                "median": 0.25,
+                "low": low,
+                "high": 0.3,
+                "p_value": 0.5,
+                "reproduced": reproduced,
+            }
+            for n in sizes
+            for aggregation, low, reproduced in (("mean_sd_ddof1", 0.1, True), ("median_sd", 0.2, False))
+        ]
+    )
     ranges, source = table3_report.protocol_ranges(tables["seeds"], readings)
     assert "table3_readings.csv" in source
     assert len(ranges) == len(sizes) and (ranges.low == 0.1).all() and ranges.reproduced.all()
@@ -297,15 +312,34 @@ def test_table3_limits_state_each_distinct_published_value_once(table3_tables):
 
 
 def test_sensitivity_verdicts_follow_the_data():
-    features = pd.DataFrame({
-        "group": ["stand-in", "origin"], "variant": ["the stand-in", "origin at the centroid"],
-        "levels_reproduced": [3, 5], "cells": [16, 16], "theta_ratio": [1.86, 1.85], "theta_ratio_low": [1.7, 1.7],
-        "theta_ratio_high": [2.0, 2.0], "published_theta_ratio": [1.24, 1.24], "scaling_reproduced": [False, False],
-        "orderings_reproduced": [2, 1], "sizes": [4, 4],
-    })  # fmt: skip
-    levels = pd.DataFrame({"group": ["stand-in", "origin"], "variant": ["the stand-in", "origin at the centroid"],
-                           "n_points": [10, 10], "parameter": ["x", "x"], "expected": [0.25, 0.16], "low": [0.2, 0.15],
-                           "high": [0.3, 0.17], "published": [0.133, 0.133], "consistent": [False, False]})  # fmt: skip
+    features = pd.DataFrame(
+        {
+            "group": ["stand-in", "origin"],
+            "variant": ["the stand-in", "origin at the centroid"],
+            "levels_reproduced": [3, 5],
+            "cells": [16, 16],
+            "theta_ratio": [1.86, 1.85],
+            "theta_ratio_low": [1.7, 1.7],
+            "theta_ratio_high": [2.0, 2.0],
+            "published_theta_ratio": [1.24, 1.24],
+            "scaling_reproduced": [False, False],
+            "orderings_reproduced": [2, 1],
+            "sizes": [4, 4],
+        }
+    )
+    levels = pd.DataFrame(
+        {
+            "group": ["stand-in", "origin"],
+            "variant": ["the stand-in", "origin at the centroid"],
+            "n_points": [10, 10],
+            "parameter": ["x", "x"],
+            "expected": [0.25, 0.16],
+            "low": [0.2, 0.15],
+            "high": [0.3, 0.17],
+            "published": [0.133, 0.133],
+            "consistent": [False, False],
+        }
+    )
     text = _joined(sensitivity_report.verdicts(features, levels))
     assert "No geometry tried reproduces theta's fall" in text and "N = 10 x 0.133" in text
     reproduced = features.assign(scaling_reproduced=[False, True], levels_reproduced=[3, 16])
@@ -323,8 +357,12 @@ def test_historical_verdicts_follow_the_data():
         row = {"estimator": "historical-x", "n_points": n}
         for p in ("x", "y", "z", "theta_deg"):
             ratio = float(svd.loc[n, f"sd_{p}"] / dq.loc[n, f"sd_{p}"])
-            row |= {f"sd_{p}": float(svd.loc[n, f"sd_{p}"]), f"ratio_{p}": ratio, f"ratio_{p}_low": ratio * 0.9,
-                    f"ratio_{p}_high": ratio * 1.1}  # fmt: skip
+            row |= {
+                f"sd_{p}": float(svd.loc[n, f"sd_{p}"]),
+                f"ratio_{p}": ratio,
+                f"ratio_{p}_low": ratio * 0.9,
+                f"ratio_{p}_high": ratio * 1.1,
+            }
         rows.append(row)
     matching = pd.DataFrame(rows)
     found = historical_report.pattern(matching, "historical-x", sizes)

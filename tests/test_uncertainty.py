@@ -223,8 +223,15 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _explicit(model_points, T, point_weights=None, point_sigma=1.0, model_directions=None, direction_weights=None,
-              direction_sigma=0.0):  # fmt: skip
+def _explicit(
+    model_points,
+    T,
+    point_weights=None,
+    point_sigma=1.0,
+    model_directions=None,
+    direction_weights=None,
+    direction_sigma=0.0,
+):
     """The sandwich from explicit Jacobians J_j = [-[R p0_j]x, I], K_i = [-[R n0_i]x, 0], the direction noise
     projected onto the tangent plane P_i = I - n_i n_i^T: returns (covariance, H, noise)."""
     R = T[:3, :3]
@@ -251,8 +258,9 @@ def _rounding(H: np.ndarray, noise: np.ndarray, n_features: int) -> float:
     """How far rounding can move H^-1 N H^-1, normwise: a sum of n terms errs by gamma_n, an inverse by cond(H) eps
     relative, so (n + 8) eps cond(H) |H^-1|^2 |N| with tests/rounding.py's constant."""
     inverse = np.linalg.inv(H)
-    return float(rotation_bound(n_features, np.linalg.cond(H)) * np.linalg.norm(inverse, 2) ** 2
-                 * np.linalg.norm(noise, 2))  # fmt: skip
+    return float(
+        rotation_bound(n_features, np.linalg.cond(H)) * np.linalg.norm(inverse, 2) ** 2 * np.linalg.norm(noise, 2)
+    )
 
 
 def _assert_close(actual: np.ndarray, expected: np.ndarray, bound: float) -> None:

@@ -119,8 +119,10 @@ def _skew(v: list) -> list:
 
 def _jacobian(lever: list, translation: bool) -> list:
     """[-[lever]x, I] for a point, [-[n]x, 0] for a direction."""
-    return [[-v for v in row] + [Fraction(int(translation and i == j)) for j in range(3)]
-            for i, row in enumerate(_skew(lever))]  # fmt: skip
+    return [
+        [-v for v in row] + [Fraction(int(translation and i == j)) for j in range(3)]
+        for i, row in enumerate(_skew(lever))
+    ]
 
 
 def _add_sandwich_terms(H: list, N: list, levers, weights, variance, translation: bool) -> None:

@@ -62,34 +62,53 @@ def solve_points(method, model, measured, T) -> bool:
 def solve_one(method, model, measured, weights, model_directions, measured_directions, direction_weights, T) -> bool:
     """One problem with weights (or an empty array for equal ones) and directions (possibly none)."""
     parallel = model.shape[0] >= sums.PARALLEL_POINTS
-    return _one(method, model, measured, weights, model_directions, measured_directions, direction_weights, T,
-                parallel)  # fmt: skip
+    return _one(method, model, measured, weights, model_directions, measured_directions, direction_weights, T, parallel)
 
 
 @njit(cache=True)
-def solve_batch(method, model, measured, weights, model_directions, measured_directions, direction_weights, T,
-                solved) -> int:  # fmt: skip
+def solve_batch(
+    method, model, measured, weights, model_directions, measured_directions, direction_weights, T, solved
+) -> int:
     """Problems one after another (each large one summing its points on threads); returns how many were left to
     the numpy path."""
     deferred = 0
     parallel = model.shape[1] >= sums.PARALLEL_POINTS
     for b in range(T.shape[0]):
-        solved[b] = _one(method, _row(model, b), _row(measured, b), _row(weights, b), _row(model_directions, b),
-                         _row(measured_directions, b), _row(direction_weights, b), T[b], parallel)  # fmt: skip
+        solved[b] = _one(
+            method,
+            _row(model, b),
+            _row(measured, b),
+            _row(weights, b),
+            _row(model_directions, b),
+            _row(measured_directions, b),
+            _row(direction_weights, b),
+            T[b],
+            parallel,
+        )
         deferred += 0 if solved[b] else 1
     return deferred
 
 
 @njit(cache=True, parallel=True)
-def solve_batch_parallel(method, model, measured, weights, model_directions, measured_directions, direction_weights,
-                         T, solved) -> int:  # fmt: skip
+def solve_batch_parallel(
+    method, model, measured, weights, model_directions, measured_directions, direction_weights, T, solved
+) -> int:
     """`solve_batch` with the problems spread over threads (and so each problem's sums on one)."""
     deferred = 0
     # A runtime False, not a literal one, which numba would compile `_one` for a second time.
     serial_sums = T.shape[0] < 0
     for b in prange(T.shape[0]):
-        ok = _one(method, _row(model, b), _row(measured, b), _row(weights, b), _row(model_directions, b),
-                  _row(measured_directions, b), _row(direction_weights, b), T[b], serial_sums)  # fmt: skip
+        ok = _one(
+            method,
+            _row(model, b),
+            _row(measured, b),
+            _row(weights, b),
+            _row(model_directions, b),
+            _row(measured_directions, b),
+            _row(direction_weights, b),
+            T[b],
+            serial_sums,
+        )
         solved[b] = ok
         deferred += 0 if ok else 1
     return deferred

@@ -37,12 +37,29 @@ def _warm(driver: ModuleType, report: bool) -> int:
     calls = {
         "solve_points": lambda: driver.solve_points(0, model, measured, T),
         "solve_one": lambda: driver.solve_one(0, model, measured, np.ones(4), directions, directions, np.ones(3), T),
-        "solve_batch": lambda: driver.solve_batch(0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS,
-                                                  _NO_BATCH_DIRECTIONS, _NO_BATCH_WEIGHTS, batch_T, solved),
+        "solve_batch": lambda: driver.solve_batch(
+            0,
+            batch,
+            batch + 1.0,
+            _NO_BATCH_WEIGHTS,
+            _NO_BATCH_DIRECTIONS,
+            _NO_BATCH_DIRECTIONS,
+            _NO_BATCH_WEIGHTS,
+            batch_T,
+            solved,
+        ),
         "solve_batch_parallel": lambda: driver.solve_batch_parallel(
-            0, batch, batch + 1.0, _NO_BATCH_WEIGHTS, _NO_BATCH_DIRECTIONS, _NO_BATCH_DIRECTIONS, _NO_BATCH_WEIGHTS,
-            batch_T, solved),
-    }  # fmt: skip
+            0,
+            batch,
+            batch + 1.0,
+            _NO_BATCH_WEIGHTS,
+            _NO_BATCH_DIRECTIONS,
+            _NO_BATCH_DIRECTIONS,
+            _NO_BATCH_WEIGHTS,
+            batch_T,
+            solved,
+        ),
+    }
     start = time.perf_counter()
     for number, (name, call) in enumerate(calls.items(), 1):
         if report:
@@ -123,8 +140,15 @@ class Kernels:
             T = np.empty((4, 4))
             solved = self.driver.solve_points(method, model_points, measured_points, T)
             return Outcome(Status.SOLVED, T) if solved else DEFERRED
-        return self._estimate_general(method, model_points, measured_points, model_directions, measured_directions,
-                                      point_weights, direction_weights)  # fmt: skip
+        return self._estimate_general(
+            method,
+            model_points,
+            measured_points,
+            model_directions,
+            measured_directions,
+            point_weights,
+            direction_weights,
+        )
 
     def _estimate_general(
         self, method, model, measured, model_directions, measured_directions, point_weights, direction_weights
@@ -154,8 +178,16 @@ class Kernels:
             direction_weights = _weights(direction_weights, batch_shape, directions_shape[-2])
             if direction_weights is None:
                 return NOT_TAKEN
-        return self._run(method, batch_shape, model, measured, point_weights, model_directions, measured_directions,
-                         direction_weights)  # fmt: skip
+        return self._run(
+            method,
+            batch_shape,
+            model,
+            measured,
+            point_weights,
+            model_directions,
+            measured_directions,
+            direction_weights,
+        )
 
     def estimate_problem(self, method: int, problem) -> Outcome:
         """SOLVED, DEFERRED or PARTIAL for a validated `Problem` (any input the lean entry does not take)."""
@@ -225,8 +257,14 @@ def _problem_weights(weights: np.ndarray) -> np.ndarray:
     return _kernel_array(weights)
 
 
-_ARGUMENTS = ("model_points", "measured_points", "point_weights", "model_directions", "measured_directions",
-              "direction_weights")  # fmt: skip
+_ARGUMENTS = (
+    "model_points",
+    "measured_points",
+    "point_weights",
+    "model_directions",
+    "measured_directions",
+    "direction_weights",
+)
 
 
 def _deferred_rows(stacked: np.ndarray, left: np.ndarray) -> np.ndarray | None:

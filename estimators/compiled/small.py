@@ -44,9 +44,11 @@ def product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 @njit(inline="always")
 def det3(h: np.ndarray) -> float:
     """det by cofactors along the first row, as `conditioning.determinant`."""
-    return (h[0, 0] * (h[1, 1] * h[2, 2] - h[1, 2] * h[2, 1])
-            - h[0, 1] * (h[1, 0] * h[2, 2] - h[1, 2] * h[2, 0])
-            + h[0, 2] * (h[1, 0] * h[2, 1] - h[1, 1] * h[2, 0]))  # fmt: skip
+    return (
+        h[0, 0] * (h[1, 1] * h[2, 2] - h[1, 2] * h[2, 1])
+        - h[0, 1] * (h[1, 0] * h[2, 2] - h[1, 2] * h[2, 0])
+        + h[0, 2] * (h[1, 0] * h[2, 1] - h[1, 1] * h[2, 0])
+    )
 
 
 @njit
@@ -73,8 +75,13 @@ def top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
     q13 = m01 * m03 + m11 * m13 + m12 * m23 + m13 * m33
     q23 = m02 * m03 + m12 * m13 + m22 * m23 + m23 * m33
     p2 = q00 + q11 + q22 + q33
-    p3 = (q00 * m00 + q11 * m11 + q22 * m22 + q33 * m33
-          + 2 * (q01 * m01 + q02 * m02 + q03 * m03 + q12 * m12 + q13 * m13 + q23 * m23))  # fmt: skip
+    p3 = (
+        q00 * m00
+        + q11 * m11
+        + q22 * m22
+        + q33 * m33
+        + 2 * (q01 * m01 + q02 * m02 + q03 * m03 + q12 * m12 + q13 * m13 + q23 * m23)
+    )
     c2, c1 = -p2 / 2, -p3 / 3
     c0 = _det4(m00, m01, m02, m03, m11, m12, m13, m22, m23, m33)
     lam = math.sqrt(0.75 * p2)
@@ -146,10 +153,22 @@ def jacobi_top_eigenvector(A: np.ndarray, out: np.ndarray) -> bool:
 @njit(inline="always")
 def _minors(e00, e01, e02, e03, e11, e12, e13, e22, e23, e33):
     """The 2x2 minors of rows 0-1 (s_ab) and rows 2-3 (c_ab) of a symmetric 4x4 matrix, as `linalg._minors`."""
-    s = (e00 * e11 - e01 * e01, e00 * e12 - e02 * e01, e00 * e13 - e03 * e01,
-         e01 * e12 - e02 * e11, e01 * e13 - e03 * e11, e02 * e13 - e03 * e12)  # fmt: skip
-    c = (e02 * e13 - e12 * e03, e02 * e23 - e22 * e03, e02 * e33 - e23 * e03,
-         e12 * e23 - e22 * e13, e12 * e33 - e23 * e13, e22 * e33 - e23 * e23)  # fmt: skip
+    s = (
+        e00 * e11 - e01 * e01,
+        e00 * e12 - e02 * e01,
+        e00 * e13 - e03 * e01,
+        e01 * e12 - e02 * e11,
+        e01 * e13 - e03 * e11,
+        e02 * e13 - e03 * e12,
+    )
+    c = (
+        e02 * e13 - e12 * e03,
+        e02 * e23 - e22 * e03,
+        e02 * e33 - e23 * e03,
+        e12 * e23 - e22 * e13,
+        e12 * e33 - e23 * e13,
+        e22 * e33 - e23 * e23,
+    )
     return s, c
 
 
@@ -319,9 +338,11 @@ def svd3(H: np.ndarray, U: np.ndarray, s: np.ndarray, V: np.ndarray) -> None:
             _rotate_columns(V, p, q, c, sine)
         if not rotated:
             break
-    lengths = (math.sqrt(B[0, 0] ** 2 + B[1, 0] ** 2 + B[2, 0] ** 2),
-               math.sqrt(B[0, 1] ** 2 + B[1, 1] ** 2 + B[2, 1] ** 2),
-               math.sqrt(B[0, 2] ** 2 + B[1, 2] ** 2 + B[2, 2] ** 2))  # fmt: skip
+    lengths = (
+        math.sqrt(B[0, 0] ** 2 + B[1, 0] ** 2 + B[2, 0] ** 2),
+        math.sqrt(B[0, 1] ** 2 + B[1, 1] ** 2 + B[2, 1] ** 2),
+        math.sqrt(B[0, 2] ** 2 + B[1, 2] ** 2 + B[2, 2] ** 2),
+    )
     order = _descending(lengths[0], lengths[1], lengths[2])
     for j in range(3):
         inverse = 1 / lengths[j] if lengths[j] > 0 else 0.0

@@ -87,9 +87,11 @@ def dq(m, H, T) -> bool:
         s[i] = -(inverse_C2_sym * (C3[i, 0] * r[0] + C3[i, 1] * r[1] + C3[i, 2] * r[2] + C3[i, 3] * r[3]))
     small.rotation_matrix(r, T)
     x, y, z, w = r[0], r[1], r[2], r[3]
-    scaled = (2 * (w * s[0] - z * s[1] + y * s[2] - x * s[3]),  # W(r)^T s, row by row
-              2 * (z * s[0] + w * s[1] - x * s[2] - y * s[3]),
-              2 * (-y * s[0] + x * s[1] + w * s[2] - z * s[3]))  # fmt: skip
+    scaled = (
+        2 * (w * s[0] - z * s[1] + y * s[2] - x * s[3]),  # W(r)^T s, row by row
+        2 * (z * s[0] + w * s[1] - x * s[2] - y * s[3]),
+        2 * (-y * s[0] + x * s[1] + w * s[2] - z * s[3]),
+    )
     for i in range(3):
         t = m[sums.SCALE] * scaled[i] + m[sums.MEASURED_ORIGIN + i]
         for k in range(3):

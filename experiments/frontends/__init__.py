@@ -34,8 +34,9 @@ def make(name: str, **options) -> Frontend:
     known = list(inspect.signature(cls).parameters)
     unknown = sorted(set(options) - set(known))
     if unknown:
-        raise TypeError(f"front-end {name!r} has no option {', '.join(map(repr, unknown))}; its options: "
-                        f"{', '.join(known)}")  # fmt: skip
+        raise TypeError(
+            f"front-end {name!r} has no option {', '.join(map(repr, unknown))}; its options: {', '.join(known)}"
+        )
     return cls(**options)
 
 

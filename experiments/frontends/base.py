@@ -31,11 +31,17 @@ class Correspondences:
         return len(self.model_points)
 
     def estimator_inputs(self, with_directions: bool) -> dict[str, np.ndarray]:
-        inputs = {"model_points": self.model_points, "measured_points": self.measured_points,
-                  "point_weights": self.point_weights}  # fmt: skip
+        inputs = {
+            "model_points": self.model_points,
+            "measured_points": self.measured_points,
+            "point_weights": self.point_weights,
+        }
         if with_directions and self.model_directions is not None and len(self.model_directions):
-            inputs |= {"model_directions": self.model_directions, "measured_directions": self.measured_directions,
-                       "direction_weights": self.direction_weights}  # fmt: skip
+            inputs |= {
+                "model_directions": self.model_directions,
+                "measured_directions": self.measured_directions,
+                "direction_weights": self.direction_weights,
+            }
         return inputs
 
 
@@ -96,8 +102,9 @@ def check_pose(T, name: str = "init") -> np.ndarray:
         raise InvalidInputError(f"{name}'s rotation block is singular (rank {rank}), not a rotation")
     determinant = float(np.linalg.det(R))
     if determinant < 0:
-        raise InvalidInputError(f"{name}'s rotation block has determinant {determinant:.3g}: a reflection, not a "
-                                f"rotation")  # fmt: skip
+        raise InvalidInputError(
+            f"{name}'s rotation block has determinant {determinant:.3g}: a reflection, not a rotation"
+        )
     deviation = float(np.abs(R.T @ R - np.eye(3)).max())
     if deviation > ORTHONORMALITY_TOLERANCE:
         raise InvalidInputError(
@@ -108,8 +115,9 @@ def check_pose(T, name: str = "init") -> np.ndarray:
     return array
 
 
-def real_option(owner: str, name: str, value, valid: Callable[[float], bool], expected: str,
-                optional: bool = False) -> float | None:  # fmt: skip
+def real_option(
+    owner: str, name: str, value, valid: Callable[[float], bool], expected: str, optional: bool = False
+) -> float | None:
     """`value` as a float when it is a finite real number for which `valid` holds (or None, when `optional`), else
     InvalidInputError naming `owner` and the option."""
     if value is None and optional:

@@ -37,9 +37,18 @@ class KDTreeFrontend:
 
     name = "kdtree"
 
-    def __init__(self, *, gate: float | None = None, shrink: float | None = 3.0, min_gate: float | None = None,
-                 trim: float = 0.0, voxel: float | None = None, normals: bool = False, neighbours: int = 12,
-                 seed: int = 0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        gate: float | None = None,
+        shrink: float | None = 3.0,
+        min_gate: float | None = None,
+        trim: float = 0.0,
+        voxel: float | None = None,
+        normals: bool = False,
+        neighbours: int = 12,
+        seed: int = 0,
+    ) -> None:
         owner = self.name
         self.gate, self.min_gate = positive_option(owner, "gate", gate), positive_option(owner, "min_gate", min_gate)
         self.shrink, self.voxel = shrink_option(owner, shrink), positive_option(owner, "voxel", voxel)
@@ -72,16 +81,22 @@ class KDTreeFrontend:
             keep = keep[np.argsort(distances[keep])[: max(1, round(len(keep) * (1 - self.trim)))]]
         distances = distances[keep]
         self._rms = float(np.sqrt(np.mean(distances**2)))
-        pairs = {"model_points": self.source[keep], "measured_points": self.target[index[keep]],
-                 "point_weights": np.ones(len(keep)), "distances": distances}  # fmt: skip
+        pairs = {
+            "model_points": self.source[keep],
+            "measured_points": self.target[index[keep]],
+            "point_weights": np.ones(len(keep)),
+            "distances": distances,
+        }
         if self.normals:
             source_normals = self.source_normals[keep]
             target_normals = self.target_normals[index[keep]]
             agree = np.sign(np.einsum("ij,ij->i", source_normals @ pose[:3, :3].T, target_normals))
             weight = (self.min_gate / 2) ** 2 / NORMAL_SIGMA**2
-            pairs |= {"model_directions": source_normals,
-                      "measured_directions": target_normals * np.where(agree == 0, 1, agree)[:, None],
-                      "direction_weights": np.full(len(keep), weight)}  # fmt: skip
+            pairs |= {
+                "model_directions": source_normals,
+                "measured_directions": target_normals * np.where(agree == 0, 1, agree)[:, None],
+                "direction_weights": np.full(len(keep), weight),
+            }
         return Correspondences(**pairs)
 
     def observe(self, change: np.ndarray) -> None:

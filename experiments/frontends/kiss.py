@@ -75,8 +75,9 @@ class KissICPFrontend:
             )
         kernel = sigma / 3
         weights = kernel**2 / (kernel + distances[keep] ** 2) ** 2
-        return Correspondences(self.source[keep], self.map_points[index[keep]], weights / weights.max(),
-                               distances=distances[keep])  # fmt: skip
+        return Correspondences(
+            self.source[keep], self.map_points[index[keep]], weights / weights.max(), distances=distances[keep]
+        )
 
     def observe(self, change: np.ndarray) -> None:
         """Nothing: within one registration kiss-icp keeps its threshold (see the module notes)."""
@@ -85,8 +86,15 @@ class KissICPFrontend:
         return None
 
 
-def kiss_icp_own(source: np.ndarray, target: np.ndarray, init: np.ndarray, *, max_iterations: int = 500,
-                 convergence: float = 1e-4, **options) -> np.ndarray:  # fmt: skip
+def kiss_icp_own(
+    source: np.ndarray,
+    target: np.ndarray,
+    init: np.ndarray,
+    *,
+    max_iterations: int = 500,
+    convergence: float = 1e-4,
+    **options,
+) -> np.ndarray:
     """kiss-icp's own registration of `source` to the voxel map of `target`, from `init` (a rigid 4x4 transform)."""
     from kiss_icp.registration import Registration
 

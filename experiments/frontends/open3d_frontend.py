@@ -25,10 +25,20 @@ from .base import (
 class Open3DFrontend:
     name = "open3d"
 
-    def __init__(self, *, gate: float | None = None, shrink: float | None = 3.0, min_gate: float | None = None,
-                 voxel: float | None = None, global_registration: bool = False, feature_voxel: float | None = None,
-                 ransac_rounds: int = 60, ransac_batch: int = 1000, inlier_distance: float | None = None,
-                 seed: int = 0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        gate: float | None = None,
+        shrink: float | None = 3.0,
+        min_gate: float | None = None,
+        voxel: float | None = None,
+        global_registration: bool = False,
+        feature_voxel: float | None = None,
+        ransac_rounds: int = 60,
+        ransac_batch: int = 1000,
+        inlier_distance: float | None = None,
+        seed: int = 0,
+    ) -> None:
         owner = self.name
         self.gate, self.min_gate = positive_option(owner, "gate", gate), positive_option(owner, "min_gate", min_gate)
         self.shrink, self.voxel = shrink_option(owner, shrink), positive_option(owner, "voxel", voxel)
@@ -140,8 +150,17 @@ def _plausible(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (shape >= MIN_TRIANGLE_SHAPE) & (ratio >= EDGE_RATIO).all(axis=-1)
 
 
-def ransac(estimator, source: np.ndarray, target: np.ndarray, rng: np.random.Generator, *, rounds: int,
-           batch: int, inlier_distance: float, chunk: int = 200) -> np.ndarray:  # fmt: skip
+def ransac(
+    estimator,
+    source: np.ndarray,
+    target: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    rounds: int,
+    batch: int,
+    inlier_distance: float,
+    chunk: int = 200,
+) -> np.ndarray:
     """The pose with the most pairs within `inlier_distance`, refitted on those inliers.
 
     Each round draws `batch` minimal samples and solves all plausible ones in one estimator call.

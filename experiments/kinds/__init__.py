@@ -95,8 +95,13 @@ class Kind:
             out.append(("outputs", f"exactly the tables {roles} for a {self.name} experiment"))
         for role, output in experiment.outputs.items():
             if unknown := sorted(output.columns_named() - set(self.tables.get(role, output.columns_named()))):
-                out.append((f"outputs.{role}", f"columns of the {role} table ({', '.join(self.tables[role])}); "
-                                               f"no such column: {', '.join(unknown)}"))  # fmt: skip
+                out.append(
+                    (
+                        f"outputs.{role}",
+                        f"columns of the {role} table ({', '.join(self.tables[role])}); "
+                        f"no such column: {', '.join(unknown)}",
+                    )
+                )
         return out
 
 

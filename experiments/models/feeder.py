@@ -15,14 +15,25 @@ from .polyhedron import Polyhedron
 
 FEEDER_PROFILE = np.array(
     [  # (x, z), counter-clockwise seen from -y looking at the x-z plane with z up
-        (0, 0), (322, 0), (322, 22),  # base plate
-        (276, 22), (276, 50), (268, 58), (244, 58), (244, 22),  # stop block with a chamfer
-        (168, 22), (64, 112),  # the chute's slope
-        (64, 151), (38, 151), (30, 143),  # back wall with a chamfer
-        (30, 48), (10, 48), (0, 38),  # mounting flange with a chamfer
+        (0, 0),
+        (322, 0),
+        (322, 22),  # base plate
+        (276, 22),
+        (276, 50),
+        (268, 58),
+        (244, 58),
+        (244, 22),  # stop block with a chamfer
+        (168, 22),
+        (64, 112),  # the chute's slope
+        (64, 151),
+        (38, 151),
+        (30, 143),  # back wall with a chamfer
+        (30, 48),
+        (10, 48),
+        (0, 38),  # mounting flange with a chamfer
     ],
     dtype=float,
-)  # fmt: skip
+)
 
 FEEDER_DEPTH = 84.0
 

@@ -44,10 +44,15 @@ def _enclosing_radius(points: np.ndarray) -> float:
         if abs(d) < 1e-12 * np.abs(points).max() ** 2:
             continue  # collinear: a two-point circle covers it
         sq = [p @ p for p in (a, b, c)]
-        centre = np.array([
-            sq[0] * (b[1] - c[1]) + sq[1] * (c[1] - a[1]) + sq[2] * (a[1] - b[1]),
-            sq[0] * (c[0] - b[0]) + sq[1] * (a[0] - c[0]) + sq[2] * (b[0] - a[0]),
-        ]) / d  # fmt: skip
+        centre = (
+            np.array(
+                [
+                    sq[0] * (b[1] - c[1]) + sq[1] * (c[1] - a[1]) + sq[2] * (a[1] - b[1]),
+                    sq[0] * (c[0] - b[0]) + sq[1] * (a[0] - c[0]) + sq[2] * (b[0] - a[0]),
+                ]
+            )
+            / d
+        )
         candidates.append((centre, np.linalg.norm(a - centre)))
     slack = 1 + 1e-12
     return min(r for centre, r in candidates if (np.linalg.norm(points - centre, axis=1) <= r * slack).all())

@@ -20,8 +20,9 @@ POPULATION_SETS = 100_000
 error is the sets' coefficient of variation (at most 0.55, at N = 5) / sqrt(100,000) < 0.2%."""
 
 
-def population_set_sd(rng: np.random.Generator, vertices: np.ndarray, n: int, T_true: np.ndarray,
-                      sigma: float) -> np.ndarray:  # fmt: skip
+def population_set_sd(
+    rng: np.random.Generator, vertices: np.ndarray, n: int, T_true: np.ndarray, sigma: float
+) -> np.ndarray:
     """(4,): the mean first-order sd of a set of n distinct vertices over the sets the protocol draws from."""
     return predicted_set_sd(distinct_vertex_sets(rng, vertices, n, POPULATION_SETS), T_true, sigma).mean(axis=0)
 

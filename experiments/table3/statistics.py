@@ -101,8 +101,10 @@ def studentized_interval(
     t[~np.isfinite(t)] = np.nan
     alpha = 1 - CONFIDENCE
     log_se = se / value
-    return (value * np.exp(-np.nanquantile(t, 1 - alpha / 2, axis=0) * log_se),
-            value * np.exp(-np.nanquantile(t, alpha / 2, axis=0) * log_se))  # fmt: skip
+    return (
+        value * np.exp(-np.nanquantile(t, 1 - alpha / 2, axis=0) * log_se),
+        value * np.exp(-np.nanquantile(t, alpha / 2, axis=0) * log_se),
+    )
 
 
 def expected_aggregate_interval(

@@ -84,12 +84,26 @@ def _record(benchmark, subject: str, workers: int, peaks: list[float], threads: 
     cells = len(settings.sizes)
     estimates = settings.trials.point_sets * settings.trials.noise_draws * cells * len(NAMES)
     benchmark.extra_info.update(
-        scenario="scale", n=0, subject=subject, problems=estimates, config=EXPERIMENT.name,
-        point_sets=settings.trials.point_sets, noise_draws=settings.trials.noise_draws, sizes=list(settings.sizes),
-        estimators=len(NAMES), cells=cells, estimates=estimates, wall_s=wall, cells_per_s=cells / wall,
-        estimates_per_s=estimates / wall, workers=workers, peak_mib_per_worker=peaks, cpu_count=os.cpu_count(),
-        thread_environment=threads, **more,
-    )  # fmt: skip
+        scenario="scale",
+        n=0,
+        subject=subject,
+        problems=estimates,
+        config=EXPERIMENT.name,
+        point_sets=settings.trials.point_sets,
+        noise_draws=settings.trials.noise_draws,
+        sizes=list(settings.sizes),
+        estimators=len(NAMES),
+        cells=cells,
+        estimates=estimates,
+        wall_s=wall,
+        cells_per_s=cells / wall,
+        estimates_per_s=estimates / wall,
+        workers=workers,
+        peak_mib_per_worker=peaks,
+        cpu_count=os.cpu_count(),
+        thread_environment=threads,
+        **more,
+    )
 
 
 def test_scale_in_process(benchmark):
@@ -99,8 +113,15 @@ def test_scale_in_process(benchmark):
     tables = benchmark.pedantic(runner.tables, (EXPERIMENT, NAMES), {"executor": executor}, rounds=1, iterations=1)
     _IN_PROCESS_TABLES.update(tables)
     # The peak of the whole benchmark process: `peak_before_mib` says how much of it earlier benchmarks set.
-    _record(benchmark, Subject.SCALE_IN_PROCESS, 1, [_peak_mib()], [_thread_environment()], peak_before_mib=before,
-            cell_seconds=[[key[0], seconds] for key, seconds in executor.seconds.items()])  # fmt: skip
+    _record(
+        benchmark,
+        Subject.SCALE_IN_PROCESS,
+        1,
+        [_peak_mib()],
+        [_thread_environment()],
+        peak_before_mib=before,
+        cell_seconds=[[key[0], seconds] for key, seconds in executor.seconds.items()],
+    )
 
 
 def test_scale_on_local_dask_workers(benchmark):
@@ -118,8 +139,9 @@ def test_scale_on_local_dask_workers(benchmark):
         client.run(_warm)  # imports and kernels on every worker: start-up, not cells
         startup = time.perf_counter() - start
         with distributed.get_task_stream(client) as stream:
-            tables = benchmark.pedantic(runner.tables, (EXPERIMENT, NAMES), {"executor": executor}, rounds=1,
-                                        iterations=1)  # fmt: skip
+            tables = benchmark.pedantic(
+                runner.tables, (EXPERIMENT, NAMES), {"executor": executor}, rounds=1, iterations=1
+            )
         peaks = client.run(_peak_mib)  # worker address -> the peak of its own process, which ran only cells
         threads = client.run(_thread_environment)
     busy: dict[str, list[float]] = {}
@@ -129,8 +151,15 @@ def test_scale_on_local_dask_workers(benchmark):
         )
     workers = sorted(peaks)
     differing = _differing_columns(tables, reference)
-    _record(benchmark, Subject.SCALE_ON_DASK, WORKERS, [peaks[w] for w in workers], [threads[w] for w in workers],
-            startup_s=startup, worker_cell_seconds=[busy.get(w, []) for w in workers],
-            differing_columns=differing)  # fmt: skip
+    _record(
+        benchmark,
+        Subject.SCALE_ON_DASK,
+        WORKERS,
+        [peaks[w] for w in workers],
+        [threads[w] for w in workers],
+        startup_s=startup,
+        worker_cell_seconds=[busy.get(w, []) for w in workers],
+        differing_columns=differing,
+    )
     assert not differing, f"the tables on {WORKERS} workers differ from the in-process ones in {', '.join(differing)}"
     assert all(csv_text(tables[role]) == csv_text(reference[role]) for role in reference)  # the published bytes

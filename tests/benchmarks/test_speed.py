@@ -202,8 +202,9 @@ def _compile_seconds(cache: Path, code: Path | None = None) -> float:
     elif code is not None:
         environment["PYTHONPATH"], module = str(code), "estimators.compiled"
     start = time.perf_counter()
-    output = subprocess.run([sys.executable, "-m", module], env=environment, capture_output=True, text=True,
-                            check=True, cwd=code or ROOT).stdout  # fmt: skip
+    output = subprocess.run(
+        [sys.executable, "-m", module], env=environment, capture_output=True, text=True, check=True, cwd=code or ROOT
+    ).stdout
     assert "compiled kernels ready" in output and "(compiled;" in output
     return time.perf_counter() - start
 
@@ -216,8 +217,9 @@ def test_cold_start(benchmark, tmp_path):
     benchmark.pedantic(_compile_seconds, (tmp_path / "cache",), rounds=1, iterations=1)
     if BASELINE:
         baseline = tmp_path / "baseline"
-        subprocess.run(["git", "worktree", "add", "--detach", str(baseline), BASELINE], cwd=ROOT, check=True,
-                       capture_output=True)  # fmt: skip
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", str(baseline), BASELINE], cwd=ROOT, check=True, capture_output=True
+        )
         try:
             times = {"baseline": [], "current": []}
             for round_ in range(2):
@@ -225,12 +227,18 @@ def test_cold_start(benchmark, tmp_path):
                 times["current"].append(_compile_seconds(tmp_path / f"current-cache-{round_}"))
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(baseline)], cwd=ROOT, check=True)
-        commit = subprocess.run(["git", "rev-parse", "--short", BASELINE], cwd=ROOT, capture_output=True,
-                                text=True, check=True).stdout.strip()  # fmt: skip
-        benchmark.extra_info.update(baseline_commit=commit, baseline_compile_s=times["baseline"],
-                                    current_compile_s=times["current"])  # fmt: skip
-    runs = [subprocess.run([sys.executable, "-c", FIRST_CALL], env=environment, capture_output=True, text=True,
-                           check=True).stdout.split() for _ in range(5)]  # fmt: skip
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", BASELINE], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        benchmark.extra_info.update(
+            baseline_commit=commit, baseline_compile_s=times["baseline"], current_compile_s=times["current"]
+        )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", FIRST_CALL], env=environment, capture_output=True, text=True, check=True
+        ).stdout.split()
+        for _ in range(5)
+    ]
     import_s, first_call_s = np.median(np.array(runs, dtype=float), axis=0)
     _record(benchmark, "cold", 0, Subject.COLD_START)
     benchmark.extra_info.update(import_s=float(import_s), first_call_s=float(first_call_s))

@@ -12,8 +12,16 @@ class DegenerateStudy:
 
     cases: list[
         Literal["planar", "collinear", "nearly-collinear", "nearly-coincident", "cloudcompare-236", "cloudcompare-498"]
-    ] = field(default_factory=lambda: ["planar", "collinear", "nearly-collinear", "nearly-coincident",
-                                       "cloudcompare-236", "cloudcompare-498"])  # fmt: skip
+    ] = field(
+        default_factory=lambda: [
+            "planar",
+            "collinear",
+            "nearly-collinear",
+            "nearly-coincident",
+            "cloudcompare-236",
+            "cloudcompare-498",
+        ]
+    )
     closeness: list[float] = field(default_factory=lambda: [1e-1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12])
     noise_levels: list[float] = field(default_factory=lambda: [0.0, 1e-3])
     n_points: int = 10

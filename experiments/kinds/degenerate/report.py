@@ -9,10 +9,18 @@ from ...report_context import ReportContext
 
 
 def _outcome_cell(row: pd.Series) -> str:
-    parts = [f"{int(row[k])} {label}" for k, label in (
-        ("correct", "correct"), ("optimal", "optimal"), ("DegenerateInputError", "degenerate"),
-        ("other error", f"error ({row.other_errors})" if isinstance(row.other_errors, str) else "error"),
-        ("reflection", "reflection"), ("wrong", "WRONG")) if row[k] > 0]  # fmt: skip
+    parts = [
+        f"{int(row[k])} {label}"
+        for k, label in (
+            ("correct", "correct"),
+            ("optimal", "optimal"),
+            ("DegenerateInputError", "degenerate"),
+            ("other error", f"error ({row.other_errors})" if isinstance(row.other_errors, str) else "error"),
+            ("reflection", "reflection"),
+            ("wrong", "WRONG"),
+        )
+        if row[k] > 0
+    ]
     return ", ".join(parts)
 
 
@@ -35,8 +43,12 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
     bad_guarded = guarded[(guarded.wrong > 0) | (guarded.reflection > 0)]
     raw = table[table["mode"] == "raw"]
     collinear_raw = raw[(raw.case == "collinear") & (raw.noise == 0)].set_index("estimator")
-    hhn_refuses = guarded[(guarded.estimator == "horn-orthonormal") & (guarded.case == "nearly-collinear")
-                          & (guarded.noise == 0) & (guarded.DegenerateInputError == guarded.trials)]  # fmt: skip
+    hhn_refuses = guarded[
+        (guarded.estimator == "horn-orthonormal")
+        & (guarded.case == "nearly-collinear")
+        & (guarded.noise == 0)
+        & (guarded.DegenerateInputError == guarded.trials)
+    ]
     evo = guarded[(guarded.estimator == "evo-umeyama") & (guarded["other error"] > 0)]
     coincident = table[(table.case == "nearly-coincident") & (table.noise == 0) & (table["mode"] == "guarded")]
     smallest = coincident.closeness.min()

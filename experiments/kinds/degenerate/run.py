@@ -160,8 +160,9 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         model = case_points(rng, case, closeness, study.n_points, study.trials)
         T_true = scenes.random_motions(rng, len(model), max(_size(model), 1.0))
         measured = apply(T_true, model) + noise * _size(model) * rng.standard_normal(model.shape)
-    results = {(name, guarded): _solve_each(name, guarded, model, measured) for name in names
-               for guarded in (True, False)}  # fmt: skip
+    results = {
+        (name, guarded): _solve_each(name, guarded, model, measured) for name in names for guarded in (True, False)
+    }
     with np.errstate(all="ignore"):
         costs = {key: cost(T, model, measured) for key, (T, _) in results.items()}
     all_costs = np.nan_to_num(np.stack(list(costs.values())), nan=np.inf)
@@ -176,14 +177,20 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
             rotation = rotation_error_deg(T[:, :3, :3], T_true[:, :3, :3])
             rms = np.sqrt(costs[name, guarded] / model.shape[1]) / _size(model)
         returned = np.isfinite(rotation)
-        rows.append({
-            "case": case, "closeness": closeness, "noise": noise, "estimator": name,
-            "mode": "guarded" if guarded else "raw", "regime": regime(case, closeness, noise, guarded),
-            "trials": len(model),
-            **{outcome: outcomes.count(outcome) for outcome in OUTCOMES},
-            "median_rotation_deg": float(np.median(rotation[returned])) if returned.any() else float("nan"),
-            "max_rotation_deg": float(rotation[returned].max()) if returned.any() else float("nan"),
-            "median_rms": float(np.median(rms[returned])) if returned.any() else float("nan"),
-            "other_errors": " ".join(sorted({e for e in errors if e and e != "DegenerateInputError"})),
-        })  # fmt: skip
+        rows.append(
+            {
+                "case": case,
+                "closeness": closeness,
+                "noise": noise,
+                "estimator": name,
+                "mode": "guarded" if guarded else "raw",
+                "regime": regime(case, closeness, noise, guarded),
+                "trials": len(model),
+                **{outcome: outcomes.count(outcome) for outcome in OUTCOMES},
+                "median_rotation_deg": float(np.median(rotation[returned])) if returned.any() else float("nan"),
+                "max_rotation_deg": float(rotation[returned].max()) if returned.any() else float("nan"),
+                "median_rms": float(np.median(rms[returned])) if returned.any() else float("nan"),
+                "other_errors": " ".join(sorted({e for e in errors if e and e != "DegenerateInputError"})),
+            }
+        )
     return {"outcomes": rows}

@@ -21,16 +21,22 @@ def pattern(sd: pd.DataFrame, estimator: str, sizes: list[int]) -> dict[str, obj
     paper = paper_values.table3()
     svd, dq = (paper[paper.method == m].set_index("n_points") for m in ("SVD", "DQ"))
     rows = sd[sd.estimator == estimator].set_index("n_points").loc[sizes]
-    equal_theta = bool(((rows.ratio_theta_deg_low <= 1 + SAME_RELATIVE)
-                        & (rows.ratio_theta_deg_high >= 1 - SAME_RELATIVE)).all())  # fmt: skip
+    equal_theta = bool(
+        ((rows.ratio_theta_deg_low <= 1 + SAME_RELATIVE) & (rows.ratio_theta_deg_high >= 1 - SAME_RELATIVE)).all()
+    )
     y_largest = int(((rows.sd_y > rows.sd_x) & (rows.sd_y > rows.sd_z)).sum())
     inside = 0
     for p in "xyz":
         target = svd.loc[sizes, f"sd_{p}"] / dq.loc[sizes, f"sd_{p}"]
         inside += int(((rows[f"ratio_{p}_low"] <= target) & (target <= rows[f"ratio_{p}_high"])).sum())
     cells = 3 * len(sizes)
-    return {"equal_theta": equal_theta, "y_largest": y_largest, "ratios_inside": inside, "cells": cells,
-            "reproduces": equal_theta and y_largest == len(sizes) and inside == cells}  # fmt: skip
+    return {
+        "equal_theta": equal_theta,
+        "y_largest": y_largest,
+        "ratios_inside": inside,
+        "cells": cells,
+        "reproduces": equal_theta and y_largest == len(sizes) and inside == cells,
+    }
 
 
 def section(ctx: ReportContext, experiment: Experiment) -> str:
@@ -41,12 +47,27 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
     sizes = [n for n in settings.sizes if n in paper_sizes]
     names = [n for n in dict.fromkeys(sd.estimator) if n != reference]
     patterns = {name: pattern(sd, name, sizes) for name in names}
-    summary = pd.DataFrame([
-        [f"`{name}`", "yes" if p["equal_theta"] else "no", f"{p['y_largest']} of {len(sizes)}",
-         f"{p['ratios_inside']} of {p['cells']}", _refused(sd, name), "**yes**" if p["reproduces"] else "no"]
-        for name, p in patterns.items()
-    ], columns=["estimator", "theta equal to DQ's", "y largest", "SVD/DQ ratio in the interval", "refused trials",
-                "reproduces the SVD column"])  # fmt: skip
+    summary = pd.DataFrame(
+        [
+            [
+                f"`{name}`",
+                "yes" if p["equal_theta"] else "no",
+                f"{p['y_largest']} of {len(sizes)}",
+                f"{p['ratios_inside']} of {p['cells']}",
+                _refused(sd, name),
+                "**yes**" if p["reproduces"] else "no",
+            ]
+            for name, p in patterns.items()
+        ],
+        columns=[
+            "estimator",
+            "theta equal to DQ's",
+            "y largest",
+            "SVD/DQ ratio in the interval",
+            "refused trials",
+            "reproduces the SVD column",
+        ],
+    )
     lines = [
         f"## What the paper's SVD column could have been (`{experiment.name}`)",
         "",
@@ -94,25 +115,34 @@ def _values(sd: pd.DataFrame, names: list[str], sizes: list[int]) -> pd.DataFram
 
 
 def _cell(row: dict, p: str) -> str:
-    return (f"{number(row[f'sd_{p}'])} ({row[f'ratio_{p}']:.2f}x, {row[f'ratio_{p}_low']:.2f}-"
-            f"{row[f'ratio_{p}_high']:.2f})")  # fmt: skip
+    return (
+        f"{number(row[f'sd_{p}'])} ({row[f'ratio_{p}']:.2f}x, {row[f'ratio_{p}_low']:.2f}-{row[f'ratio_{p}_high']:.2f})"
+    )
 
 
 def verdicts(patterns: dict[str, dict]) -> list[str]:
     reproducing = [name for name, p in patterns.items() if p["reproduces"]]
     if reproducing:
-        return [f"- **{', '.join(f'`{n}`' for n in reproducing)} reproduce(s) the published SVD column's pattern** "
-                "(equal theta, y largest, every SVD/DQ ratio within its interval)."]  # fmt: skip
+        return [
+            f"- **{', '.join(f'`{n}`' for n in reproducing)} reproduce(s) the published SVD column's pattern** "
+            "(equal theta, y largest, every SVD/DQ ratio within its interval)."
+        ]
     closest = max(patterns, key=lambda n: (patterns[n]["ratios_inside"], patterns[n]["y_largest"]))
     p = patterns[closest]
-    with_y = [n for n, q in patterns.items() if q["equal_theta"] and q["y_largest"] == max(
-        r["y_largest"] for r in patterns.values())]  # fmt: skip
+    with_y = [
+        n
+        for n, q in patterns.items()
+        if q["equal_theta"] and q["y_largest"] == max(r["y_largest"] for r in patterns.values())
+    ]
     correct = patterns.get("arun-svd")
     geometry = (
-        ["- y is the largest translation sd at every N for the correct `arun-svd` as well, so on the stand-in that "
-         "feature comes from the geometry and origin, not from a defect."]
-        if correct and correct["y_largest"] == max(q["y_largest"] for q in patterns.values()) else []
-    )  # fmt: skip
+        [
+            "- y is the largest translation sd at every N for the correct `arun-svd` as well, so on the stand-in that "
+            "feature comes from the geometry and origin, not from a defect."
+        ]
+        if correct and correct["y_largest"] == max(q["y_largest"] for q in patterns.values())
+        else []
+    )
     return [
         f"- **No candidate defect reproduces the published SVD column.** The closest is `{closest}`: "
         f"{p['ratios_inside']} of {p['cells']} SVD/DQ ratios in the interval, y largest at {p['y_largest']} "

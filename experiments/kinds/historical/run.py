@@ -48,11 +48,21 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         low, high = studentized_interval(mean_and_se, (set_sd(parameters, ddof),), chosen)
         ratio = value / reference_value
         ratio_low, ratio_high = studentized_interval(ratio_and_se, (set_sd(parameters, ddof), reference_sd), chosen)
-        row = {"estimator": name, "n_points": n, "trials": len(outcomes), "failed": sum(bool(o) for o in outcomes),
-               "failures": failure_summary(outcomes)}  # fmt: skip
+        row = {
+            "estimator": name,
+            "n_points": n,
+            "trials": len(outcomes),
+            "failed": sum(bool(o) for o in outcomes),
+            "failures": failure_summary(outcomes),
+        }
         for i, p in enumerate(PARAMETERS):
-            row |= {f"sd_{p}": float(value[i]), f"sd_{p}_low": float(low[i]), f"sd_{p}_high": float(high[i]),
-                    f"ratio_{p}": float(ratio[i]), f"ratio_{p}_low": float(ratio_low[i]),
-                    f"ratio_{p}_high": float(ratio_high[i])}  # fmt: skip
+            row |= {
+                f"sd_{p}": float(value[i]),
+                f"sd_{p}_low": float(low[i]),
+                f"sd_{p}_high": float(high[i]),
+                f"ratio_{p}": float(ratio[i]),
+                f"ratio_{p}_low": float(ratio_low[i]),
+                f"ratio_{p}_high": float(ratio_high[i]),
+            }
         rows.append(row)
     return {"sd": rows}

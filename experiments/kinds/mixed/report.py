@@ -80,15 +80,25 @@ def _table(errors: pd.DataFrame, at: float) -> pd.DataFrame:
     rows = []
     for (n, m), cell in errors.groupby(CELL):
         of = {(name, features): _rows_of(cell, name, features) for name, features in SHOWN}
-        measured = [_measured(of[name, features], 0.0 if features == "points" else at, column)
-                    for column in ("median_rotation_deg", "median_translation")
-                    for name, features in SHOWN]  # fmt: skip
+        measured = [
+            _measured(of[name, features], 0.0 if features == "points" else at, column)
+            for column in ("median_rotation_deg", "median_translation")
+            for name, features in SHOWN
+        ]
         both = of[JOINT, "both"]
         best = f"{g(both.median_rotation_deg.idxmin())} ({g(both.predicted_median_rotation_deg.idxmin())})"
         rows.append([n, m, *measured, best])
-    columns = ["points", "directions", "rotation: dq points only", f"dq joint (a = {at:g})", "faugeras-hebert",
-               "translation: dq points only", "dq joint", "faugeras-hebert",
-               "weight with the lowest rotation error (first order)"]  # fmt: skip
+    columns = [
+        "points",
+        "directions",
+        "rotation: dq points only",
+        f"dq joint (a = {at:g})",
+        "faugeras-hebert",
+        "translation: dq points only",
+        "dq joint",
+        "faugeras-hebert",
+        "weight with the lowest rotation error (first order)",
+    ]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -138,13 +148,15 @@ def _gain_verdict(paired: pd.DataFrame, at: float, alpha: float) -> str:
         "Directions make DQ worse than points alone in every cell",
         "Directions against points alone, for DQ",
     )
-    return _verdict(paired, GAIN, at, alpha, heads)  # fmt: skip
+    return _verdict(paired, GAIN, at, alpha, heads)
 
 
 def _joint_verdict(paired: pd.DataFrame, at: float, alpha: float) -> str:
-    heads = ("DQ's joint solve beats the Faugeras-Hebert separate solve in every cell",
-             "The Faugeras-Hebert separate solve beats DQ's joint solve in every cell",
-             "DQ's joint solve against the Faugeras-Hebert separate solve")  # fmt: skip
+    heads = (
+        "DQ's joint solve beats the Faugeras-Hebert separate solve in every cell",
+        "The Faugeras-Hebert separate solve beats DQ's joint solve in every cell",
+        "DQ's joint solve against the Faugeras-Hebert separate solve",
+    )
     return _verdict(paired, AGAINST, at, alpha, heads)
 
 
@@ -182,8 +194,13 @@ def _same_cost_verdict(paired: pd.DataFrame) -> str:
             "cell, weight): the joint formulation, not the dual-quaternion algebra, is what helps."
         )
     off = part[part.same_to_rounding < part.trials]
-    where = sorted({f"`{r.estimator}` at N = {r.n_points}, M = {r.n_directions}, a = {r.direction_weight:g} "
-                    f"({r.trials - r.same_to_rounding} of {r.trials} draws)" for r in off.itertuples()})  # fmt: skip
+    where = sorted(
+        {
+            f"`{r.estimator}` at N = {r.n_points}, M = {r.n_directions}, a = {r.direction_weight:g} "
+            f"({r.trials - r.same_to_rounding} of {r.trials} draws)"
+            for r in off.itertuples()
+        }
+    )
     return (
         f"The other solvers of the joint cost ({names}) give `dq`'s estimate to rounding on every draw in "
         f"{len(agreeing)} of {len(part)} comparisons (solver, cell, weight); they differ at {'; '.join(where)}."
@@ -199,8 +216,10 @@ def _refusal_verdict(errors: pd.DataFrame, paired: pd.DataFrame) -> str:
         return "**No estimator refused a draw**; every paired comparison uses every draw."
     kinds = sorted({k.split(" x ")[0] for f in errors.failures.dropna() for k in f.split("; ")})
     features = {"points": "points alone", "both": "with directions"}
-    parts = [f"`{name}` " + " and ".join(f"{r.failed} of {r.trials} {features[r.features]}" for r in rows.itertuples())
-             for name, rows in refused.groupby("estimator")]  # fmt: skip
+    parts = [
+        f"`{name}` " + " and ".join(f"{r.failed} of {r.trials} {features[r.features]}" for r in rows.itertuples())
+        for name, rows in refused.groupby("estimator")
+    ]
     return (
         f"**Refused draws** ({', '.join(kinds)}): {'; '.join(parts)}; every other estimator none. A paired "
         f"comparison leaves out each draw either side refused: {excluded} draw{'' if excluded == 1 else 's'} over all "
@@ -225,8 +244,10 @@ def _first_order_verdict(errors: pd.DataFrame, confidence: float, likelihood: fl
         f"translation {_span(mine.median_translation / mine.predicted_median_translation)}."
     )
     found = departing(mine, "direction_weight", confidence)
-    departs = [f"{'points alone' if weight == 0 else f'a = {weight:g}'} ({outside} of {cells} cells outside)"
-               for weight, (outside, cells) in (found or {}).items()]  # fmt: skip
+    departs = [
+        f"{'points alone' if weight == 0 else f'a = {weight:g}'} ({outside} of {cells} cells outside)"
+        for weight, (outside, cells) in (found or {}).items()
+    ]
     if found is None:
         text += " Too few cells per weight to tell a departure from chance."
     elif departs:
@@ -255,8 +276,9 @@ def _best_weight(errors: pd.DataFrame, likelihood: float) -> str:
     both = errors[(errors.features == "both") & (errors.estimator == JOINT)]
     cells = both.groupby(CELL)
     measured = cells.apply(lambda c: c.direction_weight[c.median_rotation_deg.idxmin()], include_groups=False)
-    predicted = cells.apply(lambda c: c.direction_weight[c.predicted_median_rotation_deg.idxmin()],
-                            include_groups=False)  # fmt: skip
+    predicted = cells.apply(
+        lambda c: c.direction_weight[c.predicted_median_rotation_deg.idxmin()], include_groups=False
+    )
     nearest = min(both.direction_weight.unique(), key=lambda w: abs(np.log(w / likelihood)))
     return (
         f" The lowest median rotation error is at a = {nearest:g}, the swept weight nearest the likelihood's, in "
@@ -273,36 +295,60 @@ def draw(table: pd.DataFrame, likelihood: float, confidence: float) -> plt.Figur
     m = sorted(table.n_directions.unique())[len(table.n_directions.unique()) // 2]
     cell = table[(table.n_points == n) & (table.n_directions == m)]
     figure, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for ax, statistic, unit, label in ((axes[0], "rotation", "_deg", "median rotation error (deg)"),
-                                       (axes[1], "translation", "", "median translation error (units)")):  # fmt: skip
+    for ax, statistic, unit, label in (
+        (axes[0], "rotation", "_deg", "median rotation error (deg)"),
+        (axes[1], "translation", "", "median translation error (units)"),
+    ):
         columns = [f"median_{statistic}{unit}", f"median_{statistic}_low{unit}", f"median_{statistic}_high{unit}"]
         both = cell[cell.features == "both"]
         for i, name in enumerate((JOINT, SEPARATE)):
             rows = both[both.estimator == name].sort_values("direction_weight")
             median, low, high = (rows[c] for c in columns)
             shifted = rows.direction_weight * 10 ** (0.06 * i)  # side by side, so that the bars do not overlap
-            ax.errorbar(shifted, median, yerr=[median - low, high - median], fmt="o-", ms=3, lw=1, capsize=2,
-                        color=f"C{i}", label=f"{name}, measured")  # fmt: skip
+            ax.errorbar(
+                shifted,
+                median,
+                yerr=[median - low, high - median],
+                fmt="o-",
+                ms=3,
+                lw=1,
+                capsize=2,
+                color=f"C{i}",
+                label=f"{name}, measured",
+            )
             predicted = rows[f"predicted_median_{statistic}{unit}"]
             if predicted.notna().any():
                 ax.plot(rows.direction_weight, predicted, ls="--", lw=1, color=f"C{i}", label=f"{name}, first order")
         others = both[~both.estimator.isin([JOINT, SEPARATE])]
         if len(others):
-            ax.plot(others.direction_weight, others[columns[0]], "x", ms=5, color="0.4",
-                    label="other joint solvers, measured")  # fmt: skip
+            ax.plot(
+                others.direction_weight,
+                others[columns[0]],
+                "x",
+                ms=5,
+                color="0.4",
+                label="other joint solvers, measured",
+            )
         points = cell[(cell.features == "points") & (cell.estimator == JOINT)]
         if len(points):
             row = points.iloc[0]
             ax.axhspan(row[columns[1]], row[columns[2]], color="0.88", zorder=0, label=f"{JOINT}, points only")
             ax.axhline(row[columns[0]], color="k", lw=1)
-            ax.axhline(row[f"predicted_median_{statistic}{unit}"], color="k", lw=1, ls=":",
-                       label=f"{JOINT}, points only, first order")  # fmt: skip
+            ax.axhline(
+                row[f"predicted_median_{statistic}{unit}"],
+                color="k",
+                lw=1,
+                ls=":",
+                label=f"{JOINT}, points only, first order",
+            )
         ax.axvline(likelihood, color="C3", lw=1, ls="-.", label=f"likelihood weight {likelihood:g}")
         ax.set(xscale="log", yscale="log", xlabel="direction weight a (point weight b = 1)", ylabel=label)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=6.5)
-    figure.suptitle(f"Points and directions: {n} Feeder vertices and {m} directions per problem (bars: the "
-                    f"medians' {confidence:.0%} intervals)")  # fmt: skip
+    figure.suptitle(
+        f"Points and directions: {n} Feeder vertices and {m} directions per problem (bars: the "
+        f"medians' {confidence:.0%} intervals)"
+    )
     figure.tight_layout()
     return figure
 

@@ -40,15 +40,21 @@ def _solve(names: list[str], inputs: dict, T_true: np.ndarray) -> dict[str, tupl
     return out
 
 
-def _rows(cell: dict, features: str, weight: float, solved: dict[str, tuple], study: MixedStudy,
-          predicted: tuple) -> list[dict]:  # fmt: skip
+def _rows(
+    cell: dict, features: str, weight: float, solved: dict[str, tuple], study: MixedStudy, predicted: tuple
+) -> list[dict]:
     """The errors rows of one feature set and weight (`_solve`): the measured statistics, their medians'
     intervals, and first order for the same trials."""
     measured = {name: errors[0] for name, (errors, _, _) in solved.items()}
     first_order = prediction.prediction_statistics(features == "both", predicted, measured)
-    return [cell | {"direction_weight": weight, "estimator": name, "features": features}
-            | trials.error_statistics(*errors, outcomes) | prediction.median_intervals(*errors, study.confidence)
-            | first_order[name] for name, (errors, _, outcomes) in solved.items()]  # fmt: skip
+    return [
+        cell
+        | {"direction_weight": weight, "estimator": name, "features": features}
+        | trials.error_statistics(*errors, outcomes)
+        | prediction.median_intervals(*errors, study.confidence)
+        | first_order[name]
+        for name, (errors, _, outcomes) in solved.items()
+    ]
 
 
 def wilcoxon_p(difference: np.ndarray) -> float:
@@ -59,19 +65,36 @@ def wilcoxon_p(difference: np.ndarray) -> float:
     return float(stats.wilcoxon(difference).pvalue)
 
 
-def _paired_row(cell: dict, comparison: str, metric: str, name: str, other: tuple, mine: np.ndarray,
-                theirs: np.ndarray, same: np.ndarray, confidence: float) -> dict:  # fmt: skip
+def _paired_row(
+    cell: dict,
+    comparison: str,
+    metric: str,
+    name: str,
+    other: tuple,
+    mine: np.ndarray,
+    theirs: np.ndarray,
+    same: np.ndarray,
+    confidence: float,
+) -> dict:
     """One comparison on the draws both returned: a draw either side refused is left out, and counted."""
     difference = paired_difference(mine, theirs, confidence, same)
     kept = np.isfinite(mine) & np.isfinite(theirs)
     return cell | {
-        "comparison": comparison, "metric": metric, "estimator": name,
-        "other": f"{other[0]} ({other[1]})", "trials": difference.trials, "excluded": int((~kept).sum()),
-        "same_to_rounding": int(same[kept].sum()), "median_difference": difference.median, "ci_low": difference.low,
-        "ci_high": difference.high, "differs": difference.differs,
+        "comparison": comparison,
+        "metric": metric,
+        "estimator": name,
+        "other": f"{other[0]} ({other[1]})",
+        "trials": difference.trials,
+        "excluded": int((~kept).sum()),
+        "same_to_rounding": int(same[kept].sum()),
+        "median_difference": difference.median,
+        "ci_low": difference.low,
+        "ci_high": difference.high,
+        "differs": difference.differs,
         "wilcoxon_p": wilcoxon_p(np.where(same, 0.0, mine - theirs)[kept]),
-        "median": trials.quantile(mine, 0.5), "other_median": trials.quantile(theirs, 0.5),
-    }  # fmt: skip
+        "median": trials.quantile(mine, 0.5),
+        "other_median": trials.quantile(theirs, 0.5),
+    }
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
@@ -91,8 +114,9 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     directions = _directions(rng, m, study.trials)
     measured_directions = scenes.measure_directions(rng, T_true, directions, study.direction_sigma)
     # One set of draws for every prediction of the cell, so that they differ by the covariance only.
-    normals = prediction.normals(scenes.rng_for(experiment, n, m, prediction.PREDICTION_STREAM), study.trials,
-                                 study.prediction_draws)  # fmt: skip
+    normals = prediction.normals(
+        scenes.rng_for(experiment, n, m, prediction.PREDICTION_STREAM), study.trials, study.prediction_draws
+    )
     sigmas = {"point_sigma": settings.noise.sigma, "direction_sigma": study.direction_sigma}
     cell = {"n_points": n, "n_directions": m}
     points_only = _solve(names, {"model_points": points, "measured_points": measured}, T_true)
@@ -100,8 +124,13 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     rows, paired = _rows(cell, "points", 0.0, points_only, study, predicted), []
     for weight in study.direction_weights:
         weights = np.full((study.trials, m), weight)
-        inputs = {"model_points": points, "measured_points": measured, "model_directions": directions,
-                  "measured_directions": measured_directions, "direction_weights": weights}  # fmt: skip
+        inputs = {
+            "model_points": points,
+            "measured_points": measured,
+            "model_directions": directions,
+            "measured_directions": measured_directions,
+            "direction_weights": weights,
+        }
         both = _solve(with_directions, inputs, T_true)
         covariances = prediction.trial_covariances(
             points, T_true, model_directions=directions, direction_weights=weights, **sigmas
@@ -115,9 +144,11 @@ def _comparisons(cell: dict, both: dict[str, tuple], points_only: dict[str, tupl
     """The paired rows at one weight: dq with directions against dq with points alone, against the separate solve,
     and every other solver of the joint cost against dq."""
     same_cost = [name for name in both if name != JOINT and estimators.get(name).joint_optimum]
-    comparisons = [("directions against points only", JOINT, (JOINT, "points"), points_only.get(JOINT)),
-                   ("joint against separate", JOINT, (SEPARATE, "both"), both.get(SEPARATE)),
-                   *((SAME_COST, name, (JOINT, "both"), both[JOINT]) for name in same_cost)]  # fmt: skip
+    comparisons = [
+        ("directions against points only", JOINT, (JOINT, "points"), points_only.get(JOINT)),
+        ("joint against separate", JOINT, (SEPARATE, "both"), both.get(SEPARATE)),
+        *((SAME_COST, name, (JOINT, "both"), both[JOINT]) for name in same_cost),
+    ]
     rows = []
     for comparison, name, other, theirs in comparisons:
         if name not in both or theirs is None:
@@ -125,6 +156,7 @@ def _comparisons(cell: dict, both: dict[str, tuple], points_only: dict[str, tupl
         (mine_errors, mine_rotations, _), (their_errors, their_rotations, _) = both[name], theirs
         same = rotation_error_deg(mine_rotations, their_rotations) <= SAME_TO_ROUNDING_DEG
         for metric, k in (("rotation_deg", 0), ("translation", 1)):
-            rows.append(_paired_row(cell, comparison, metric, name, other, mine_errors[k], their_errors[k], same,
-                                    confidence))  # fmt: skip
+            rows.append(
+                _paired_row(cell, comparison, metric, name, other, mine_errors[k], their_errors[k], same, confidence)
+            )
     return rows

@@ -116,8 +116,9 @@ def protocol_ranges(seeds: pd.DataFrame, readings: pd.DataFrame | None) -> tuple
     paper = paper_values.table3()
     if readings is not None and set(seeds.n_points) <= set(readings["N"]):
         stated = readings[(readings[list(STATED)] == pd.Series(STATED)).all(axis=1)]
-        frame = stated.rename(columns={"N": "n_points"})[["n_points", "parameter", "method", "published", "low",
-                                                           "high", "reproduced"]].copy()  # fmt: skip
+        frame = stated.rename(columns={"N": "n_points"})[
+            ["n_points", "parameter", "method", "published", "low", "high", "reproduced"]
+        ].copy()
         frame["reproduced"] = frame.reproduced.astype(str).str.lower() == "true"
         return frame.reset_index(drop=True), f"from the readings study, `{READINGS_FILE}`"
     rows = []
@@ -153,8 +154,11 @@ def feasibility(row) -> str:
 
 def _limit_of(limits: pd.DataFrame, method: str, n: int, p: str):
     """The limits row of one published cell: its own, or the one both methods share."""
-    cell = limits[(limits.n_points == n) & (limits.parameter == p)
-                  & limits.method.str.split(" and ").map(lambda methods: method in methods)]  # fmt: skip
+    cell = limits[
+        (limits.n_points == n)
+        & (limits.parameter == p)
+        & limits.method.str.split(" and ").map(lambda methods: method in methods)
+    ]
     return None if cell.empty else cell.iloc[0]
 
 
@@ -162,8 +166,9 @@ def _reproduces(cell) -> str:
     return "-" if cell is None else ("**yes**" if cell.reproduced else "no")
 
 
-def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, shown: str,
-                 sizes: list[int]) -> pd.DataFrame:  # fmt: skip
+def _cells_table(
+    sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, shown: str, sizes: list[int]
+) -> pd.DataFrame:
     rows = []
     for n in sizes:
         ours = sd[(sd.estimator == shown) & (sd.n_points == n)].iloc[0]
@@ -172,13 +177,18 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, s
             dq_range, svd_range = _range_of(ranges, "DQ", n, p), _range_of(ranges, "SVD", n, p)
             stated = dq_range if dq_range is not None else svd_range
             dq_limit = _limit_of(limits, "DQ", n, p)
-            first_order = _interval(ours[f"predicted_sd_{p}"], ours[f"first_order_low_{p}"],
-                                    ours[f"first_order_high_{p}"])  # fmt: skip
-            row = [n, LABELS[p], number(ours[f"sd_{p}"]),
-                   _interval(ours[f"expected_sd_{p}"], ours[f"sd_{p}_low"], ours[f"sd_{p}_high"]),
-                   f"{first_order}, p = {ours[f'first_order_p_{p}']:.2g}",
-                   "-" if stated is None else f"{number(stated.low)}-{number(stated.high)}",
-                   "-" if dq_limit is None else number(dq_limit.limit)]  # fmt: skip
+            first_order = _interval(
+                ours[f"predicted_sd_{p}"], ours[f"first_order_low_{p}"], ours[f"first_order_high_{p}"]
+            )
+            row = [
+                n,
+                LABELS[p],
+                number(ours[f"sd_{p}"]),
+                _interval(ours[f"expected_sd_{p}"], ours[f"sd_{p}_low"], ours[f"sd_{p}_high"]),
+                f"{first_order}, p = {ours[f'first_order_p_{p}']:.2g}",
+                "-" if stated is None else f"{number(stated.low)}-{number(stated.high)}",
+                "-" if dq_limit is None else number(dq_limit.limit),
+            ]
             row += (
                 ["-", "-", "-"]
                 if dq_range is None
@@ -194,10 +204,21 @@ def _cells_table(sd: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame, s
                 ratio = svd.iloc[0][f"sd_{p}"] / svd_range.published
                 row += [number(svd_range.published), f"{ratio:.2f}", _reproduces(svd_range)]
             rows.append(row)
-    columns = ["N", "parameter", f"`{shown}`", "expected (95%)", "first order (95% given the sets), p",
-               "protocol range",
-               "limit", "published DQ", "DQ reproduces?", "DQ attainable?", "published SVD",
-               "`arun-svd` / published", "SVD reproduces?"]  # fmt: skip
+    columns = [
+        "N",
+        "parameter",
+        f"`{shown}`",
+        "expected (95%)",
+        "first order (95% given the sets), p",
+        "protocol range",
+        "limit",
+        "published DQ",
+        "DQ reproduces?",
+        "DQ attainable?",
+        "published SVD",
+        "`arun-svd` / published",
+        "SVD reproduces?",
+    ]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -228,18 +249,29 @@ def _estimators_table(sd: pd.DataFrame, shown: str, sizes: list[int]) -> pd.Data
         if relative.empty:
             continue
         name, column = relative.stack().idxmax()
-        rows.append([n, len(relative), f"{relative.loc[name, column]:.1g}", f"`{name}`",
-                     LABELS[column.removeprefix("sd_")]])  # fmt: skip
-    return pd.DataFrame(rows, columns=["N", "other estimators", "largest relative difference", "estimator",
-                                       "parameter"])  # fmt: skip
+        rows.append(
+            [n, len(relative), f"{relative.loc[name, column]:.1g}", f"`{name}`", LABELS[column.removeprefix("sd_")]]
+        )
+    return pd.DataFrame(
+        rows, columns=["N", "other estimators", "largest relative difference", "estimator", "parameter"]
+    )
 
 
 def _seeds_table(seeds: pd.DataFrame, seed: int) -> pd.DataFrame:
-    rows = [[r.n_points, LABELS[r.parameter], number(r.value), f"{number(r.mean)} +- {number(r.sd)}",
-             f"{number(r.low)}-{number(r.high)}", "yes" if r.low <= r.value <= r.high else "**no**"]
-            for r in seeds.itertuples()]  # fmt: skip
-    return pd.DataFrame(rows, columns=["N", "parameter", f"seed {seed}", "mean +- sd over seeds", "central 95%",
-                                       f"seed {seed} inside?"])  # fmt: skip
+    rows = [
+        [
+            r.n_points,
+            LABELS[r.parameter],
+            number(r.value),
+            f"{number(r.mean)} +- {number(r.sd)}",
+            f"{number(r.low)}-{number(r.high)}",
+            "yes" if r.low <= r.value <= r.high else "**no**",
+        ]
+        for r in seeds.itertuples()
+    ]
+    return pd.DataFrame(
+        rows, columns=["N", "parameter", f"seed {seed}", "mean +- sd over seeds", "central 95%", f"seed {seed} inside?"]
+    )
 
 
 def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
@@ -250,8 +282,10 @@ def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
     others = [name for name in sorted(set(sd.estimator)) if name != shown]
     if not others:
         return ""
-    spread = {o: float((sd[sd.estimator == o].set_index("n_points")[columns] / reference - 1).abs().max().max())
-              for o in others}  # fmt: skip
+    spread = {
+        o: float((sd[sd.estimator == o].set_index("n_points")[columns] / reference - 1).abs().max().max())
+        for o in others
+    }
     same = max(spread.values()) < 1e-6
     return (
         f"The other estimators give standard deviations within a relative "
@@ -260,8 +294,14 @@ def _agreement_sentence(sd: pd.DataFrame, shown: str) -> str:
     )
 
 
-def verdicts(sd: pd.DataFrame, agreement: pd.DataFrame, limits: pd.DataFrame, ranges: pd.DataFrame,
-             experiment: Experiment, source: str = "") -> list[str]:  # fmt: skip
+def verdicts(
+    sd: pd.DataFrame,
+    agreement: pd.DataFrame,
+    limits: pd.DataFrame,
+    ranges: pd.DataFrame,
+    experiment: Experiment,
+    source: str = "",
+) -> list[str]:
     """The section's conclusions, each from the data by a condition stated here."""
     lines = []
     names = set(sd.estimator)
@@ -313,12 +353,16 @@ def _translation_advantage(sd: pd.DataFrame, experiment: Experiment) -> list[str
     ratio = (ours["arun-svd"][columns] / ours["dq"][columns]).values
     # The SVD/DQ ratio of one set of estimates: equal answers give 1 to rounding; an advantage of DQ needs > 1 by
     # more than the sampling spread of either column (their intervals).
-    intervals_apart = (ours["arun-svd"][[f"{c}_low" for c in columns]].values
-                       > ours["dq"][[f"{c}_high" for c in columns]].values)  # fmt: skip
+    intervals_apart = (
+        ours["arun-svd"][[f"{c}_low" for c in columns]].values > ours["dq"][[f"{c}_high" for c in columns]].values
+    )
     low, high = published_ratio.min(), published_ratio.max()
     summary = f"the published SVD/DQ ratio of the translation sd is {low:.2f}-{high:.2f}"
-    regenerated = (f"{ratio.min():.2f} in every cell" if f"{ratio.min():.2f}" == f"{ratio.max():.2f}"
-                   else f"{ratio.min():.2f}-{ratio.max():.2f}")  # fmt: skip
+    regenerated = (
+        f"{ratio.min():.2f} in every cell"
+        if f"{ratio.min():.2f}" == f"{ratio.max():.2f}"
+        else f"{ratio.min():.2f}-{ratio.max():.2f}"
+    )
     if not intervals_apart.any():
         return [
             f"- **The paper's translation advantage for DQ does not reproduce:** {summary}; regenerated it is "
@@ -376,8 +420,7 @@ def _reproduced(ranges: pd.DataFrame, source: str) -> list[str]:
 def _infeasible(limits: pd.DataFrame) -> list[str]:
     impossible = limits[limits.probability_holm < NOT_ATTAINABLE]
     unlikely = limits[(limits.probability_holm >= NOT_ATTAINABLE) & (limits.probability_holm < UNLIKELY)]
-    reading = (f"under the stated reading ({STATED_READING}), with the origin and the geometry free at the "
-               "limit")  # fmt: skip
+    reading = f"under the stated reading ({STATED_READING}), with the origin and the geometry free at the limit"
 
     def listing(frame: pd.DataFrame) -> str:
         return "; ".join(
@@ -387,8 +430,10 @@ def _infeasible(limits: pd.DataFrame) -> list[str]:
         )
 
     if impossible.empty and unlikely.empty:
-        return [f"- **Every published value is attainable** {reading}: no Holm-adjusted P over the {len(limits)} "
-                f"distinct values is below {UNLIKELY:g}."]  # fmt: skip
+        return [
+            f"- **Every published value is attainable** {reading}: no Holm-adjusted P over the {len(limits)} "
+            f"distinct values is below {UNLIKELY:g}."
+        ]
     lines = []
     if len(impossible):
         lines.append(

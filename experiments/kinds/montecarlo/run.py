@@ -70,11 +70,16 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     rows = _sd_rows(n, parameters, (sigma_k, population), predicted, (ddof, draws), chosen)
     reference_name = AGREEMENT_REFERENCE if AGREEMENT_REFERENCE in results else names[0]
     reference = results[reference_name]
-    agreement = [{
-        "estimator": name, "n_points": n, "reference": reference_name,
-        "max_translation_difference": float(np.abs(T[..., :3, 3] - reference[..., :3, 3]).max()),
-        "max_rotation_difference_deg": float(rotation_error_deg(T[..., :3, :3], reference[..., :3, :3]).max()),
-    } for name, T in results.items()]  # fmt: skip
+    agreement = [
+        {
+            "estimator": name,
+            "n_points": n,
+            "reference": reference_name,
+            "max_translation_difference": float(np.abs(T[..., :3, 3] - reference[..., :3, 3]).max()),
+            "max_rotation_difference_deg": float(rotation_error_deg(T[..., :3, :3], reference[..., :3, :3]).max()),
+        }
+        for name, T in results.items()
+    ]
     spread_name = settings.seed_spread.estimator
     stated = parameters.get(spread_name)
     if stated is None:
@@ -89,17 +94,24 @@ def _sd_rows(n: int, parameters: dict, first_order, predicted, protocol: tuple[i
     ddof, draws = protocol
     sigma_k, population = first_order
     values = {name: AGGREGATIONS["mean-of-set-sd"](p, ddof) for name, p in parameters.items()}
-    conditional = [conditional_p_and_range(np.array([v[i] for v in values.values()]), sigma_k[:, i], draws, ddof)
-                   for i in range(len(PARAMETERS))]  # fmt: skip
+    conditional = [
+        conditional_p_and_range(np.array([v[i] for v in values.values()]), sigma_k[:, i], draws, ddof)
+        for i in range(len(PARAMETERS))
+    ]
     rows = []
     for j, (name, p) in enumerate(parameters.items()):
         expected, low, high = expected_aggregate_interval(set_sd(p, ddof), sigma_k, population, chosen)
         row = {"estimator": name, "n_points": n} | aggregate(p, ddof)
         for i, q in enumerate(PARAMETERS):
-            row |= {f"expected_sd_{q}": float(expected[i]), f"sd_{q}_low": float(low[i]),
-                    f"sd_{q}_high": float(high[i]),
-                    f"predicted_sd_{q}": float(predicted[i]), f"first_order_p_{q}": float(conditional[i][0][j]),
-                    f"first_order_low_{q}": conditional[i][1], f"first_order_high_{q}": conditional[i][2]}  # fmt: skip
+            row |= {
+                f"expected_sd_{q}": float(expected[i]),
+                f"sd_{q}_low": float(low[i]),
+                f"sd_{q}_high": float(high[i]),
+                f"predicted_sd_{q}": float(predicted[i]),
+                f"first_order_p_{q}": float(conditional[i][0][j]),
+                f"first_order_low_{q}": conditional[i][1],
+                f"first_order_high_{q}": conditional[i][2],
+            }
         rows.append(row)
     return rows
 
@@ -112,8 +124,10 @@ def seed_spread(experiment: Experiment, n: int) -> np.ndarray:
     estimator = estimators.get(spread.estimator)
     out = []
     for start in range(0, spread.seeds, SPREAD_CHUNK):
-        draws = [protocol_draws(experiment, n, SEED_SPREAD_STREAM, r)
-                 for r in range(start, min(start + SPREAD_CHUNK, spread.seeds))]  # fmt: skip
+        draws = [
+            protocol_draws(experiment, n, SEED_SPREAD_STREAM, r)
+            for r in range(start, min(start + SPREAD_CHUNK, spread.seeds))
+        ]
         model_points = np.stack([d[0] for d in draws])
         measured = np.stack([d[1] for d in draws])
         parameters = estimated_parameters(estimator.estimate(model_points[:, :, None], measured))
@@ -128,11 +142,20 @@ def seed_spread_rows(experiment: Experiment, n: int, stated: np.ndarray) -> list
     values = seed_spread(experiment, n)
     value = AGGREGATIONS["mean-of-set-sd"](stated, settings.aggregation.ddof)
     low, high = np.quantile(values, [0.025, 0.975], axis=0)
-    return [{
-        "n_points": n, "parameter": p, "estimator": settings.seed_spread.estimator, "seeds": len(values),
-        "value": float(value[i]), "mean": float(values[:, i].mean()), "sd": float(values[:, i].std(ddof=1)),
-        "low": float(low[i]), "high": float(high[i]),
-    } for i, p in enumerate(PARAMETERS)]  # fmt: skip
+    return [
+        {
+            "n_points": n,
+            "parameter": p,
+            "estimator": settings.seed_spread.estimator,
+            "seeds": len(values),
+            "value": float(value[i]),
+            "mean": float(values[:, i].mean()),
+            "sd": float(values[:, i].std(ddof=1)),
+            "low": float(low[i]),
+            "high": float(high[i]),
+        }
+        for i, p in enumerate(PARAMETERS)
+    ]
 
 
 def limit_rows(experiment: Experiment) -> list[dict]:
@@ -150,9 +173,15 @@ def limit_rows(experiment: Experiment) -> list[dict]:
             values = {method: float(cells.loc[method, f"sd_{p}"]) for method in ("SVD", "DQ") if method in cells.index}
             shared = len(values) == 2 and len(set(values.values())) == 1
             for method, value in ({SHARED: values["DQ"]} if shared else values).items():
-                rows.append({
-                    "method": method, "n_points": n, "parameter": p, "published": value, "limit": limits[p],
-                    "expected_at_limit": float(expected_sample_sd(limits[p], draws, ddof)),
-                    "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws, ddof),
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "method": method,
+                        "n_points": n,
+                        "parameter": p,
+                        "published": value,
+                        "limit": limits[p],
+                        "expected_at_limit": float(expected_sample_sd(limits[p], draws, ddof)),
+                        "probability_at_most": probability_mean_sd_at_most(value, limits[p], sets, draws, ddof),
+                    }
+                )
     return with_holm(rows)

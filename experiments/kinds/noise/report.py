@@ -66,9 +66,11 @@ def _shown_table(errors: pd.DataFrame, paired: pd.DataFrame, reference: str, sho
     rows = errors[in_cell].sort_values("noise")
     pairs = paired[_in(paired, shown)]
     same = (pairs.same_to_rounding == pairs.trials).groupby(pairs.noise).agg(["sum", "size"])
-    both = {"median rotation": ("median_rotation_deg", "predicted_median_rotation_deg"),
-            "p95 rotation": ("p95_rotation_deg", "predicted_p95_rotation_deg"),
-            "median translation": ("median_translation", "predicted_median_translation")}  # fmt: skip
+    both = {
+        "median rotation": ("median_rotation_deg", "predicted_median_rotation_deg"),
+        "p95 rotation": ("p95_rotation_deg", "predicted_p95_rotation_deg"),
+        "median translation": ("median_translation", "predicted_median_translation"),
+    }
     table = pd.DataFrame({"noise / size": [g(v) for v in rows.noise]})
     for label, (measured, predicted) in both.items():
         table[f"{label} (first order)"] = _two(rows[measured], rows[predicted], "{} ({})")
@@ -172,9 +174,13 @@ def _first_order_verdict(errors: pd.DataFrame, reference: str, confidence: float
     if departs is None:
         text += " Too few cells per noise level to tell a departure from chance."
     elif departs:
-        text += " It departs at noise " + ", ".join(
-            f"{level:g} ({outside} of {cells} cells outside)" for level, (outside, cells) in departs.items()
-        ) + ", more than chance allows: first order no longer holds there."  # fmt: skip
+        text += (
+            " It departs at noise "
+            + ", ".join(
+                f"{level:g} ({outside} of {cells} cells outside)" for level, (outside, cells) in departs.items()
+            )
+            + ", more than chance allows: first order no longer holds there."
+        )
     else:
         text += (
             f" No noise level, up to {noisy.noise.max():g} of the object's size, has more cells outside than chance "
@@ -196,9 +202,13 @@ def _others_against_first_order(predicted: pd.DataFrame, reference: str, counts:
     different = {name: c for name, c in others.items() if c != counts}
     if not different:
         return "Every other estimator's medians give the same counts."
-    return "Other estimators differ: " + "; ".join(
-        f"`{name}` {c['rotation']} (rotation) and {c['translation']} (translation)" for name, c in different.items()
-    ) + "."  # fmt: skip
+    return (
+        "Other estimators differ: "
+        + "; ".join(
+            f"`{name}` {c['rotation']} (rotation) and {c['translation']} (translation)" for name, c in different.items()
+        )
+        + "."
+    )
 
 
 def draw(errors: pd.DataFrame, paired: pd.DataFrame, reference: str, margin: float) -> plt.Figure:
@@ -235,12 +245,29 @@ def draw(errors: pd.DataFrame, paired: pd.DataFrame, reference: str, margin: flo
 
 def _measured_and_predicted(ax: plt.Axes, ratio_ax: plt.Axes, rows: pd.DataFrame, colour: str, label: str) -> None:
     median, low, high = rows.median_rotation_deg, rows.median_rotation_low_deg, rows.median_rotation_high_deg
-    ax.errorbar(rows.noise, median, yerr=[median - low, high - median], fmt="o", ms=3, color=colour, label=label,
-                capsize=2, lw=0.8)  # fmt: skip
+    ax.errorbar(
+        rows.noise,
+        median,
+        yerr=[median - low, high - median],
+        fmt="o",
+        ms=3,
+        color=colour,
+        label=label,
+        capsize=2,
+        lw=0.8,
+    )
     ax.plot(rows.noise, rows.predicted_median_rotation_deg, color=colour, lw=1)
     predicted = rows.predicted_median_rotation_deg
-    ratio_ax.errorbar(rows.noise, median / predicted, yerr=[(median - low) / predicted, (high - median) / predicted],
-                      fmt="o-", ms=3, color=colour, capsize=2, lw=0.8)  # fmt: skip
+    ratio_ax.errorbar(
+        rows.noise,
+        median / predicted,
+        yerr=[(median - low) / predicted, (high - median) / predicted],
+        fmt="o-",
+        ms=3,
+        color=colour,
+        capsize=2,
+        lw=0.8,
+    )
     ratio_ax.axhline(1.0, color="k", lw=0.8)
 
 
@@ -253,13 +280,30 @@ def _paired_panel(ax: plt.Axes, pairs: pd.DataFrame, cell: pd.DataFrame, margin:
     extent = 10 * margin  # the axis shows the margin and whatever lies beyond it
     for i, name in enumerate(names):
         rows = relative[relative.estimator == name]
-        by_level = pd.DataFrame({
-            "low": rows.ci_low_deg / rows.scale, "median": rows.median_rotation_difference_deg / rows.scale,
-            "high": rows.ci_high_deg / rows.scale, "noise": rows.noise,
-        }).groupby("noise").agg({"low": "min", "median": "median", "high": "max"})  # fmt: skip
+        by_level = (
+            pd.DataFrame(
+                {
+                    "low": rows.ci_low_deg / rows.scale,
+                    "median": rows.median_rotation_difference_deg / rows.scale,
+                    "high": rows.ci_high_deg / rows.scale,
+                    "noise": rows.noise,
+                }
+            )
+            .groupby("noise")
+            .agg({"low": "min", "median": "median", "high": "max"})
+        )
         x = by_level.index.to_numpy() * 10 ** (0.12 * (i - (len(names) - 1) / 2))  # side by side per level
-        ax.errorbar(x, by_level["median"], yerr=[by_level["median"] - by_level.low, by_level.high - by_level["median"]],
-                    fmt="o", ms=2.5, color=f"C{i}", label=name, capsize=1.5, lw=0.8)  # fmt: skip
+        ax.errorbar(
+            x,
+            by_level["median"],
+            yerr=[by_level["median"] - by_level.low, by_level.high - by_level["median"]],
+            fmt="o",
+            ms=2.5,
+            color=f"C{i}",
+            label=name,
+            capsize=1.5,
+            lw=0.8,
+        )
         extent = max(extent, 2 * np.nanmax(np.abs(by_level[["low", "high"]].to_numpy()), initial=0.0))
     ax.axhspan(-margin, margin, color="0.85", zorder=0, label=f"equivalence margin +-{margin:g}")
     ax.set_yscale("symlog", linthresh=margin / 100)
@@ -281,15 +325,25 @@ def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     rows = []
     if len(zero):
         best = [n for n, v in zero.items() if v <= 1.2 * zero.iloc[0]]
-        rows.append(["noise-free data (calibration, synthetic tests)", ", ".join(f"`{n}`" for n in best),
-                     f"median rounding error {zero.iloc[0]:.2g} deg against up to {zero.iloc[-1]:.2g}"])  # fmt: skip
+        rows.append(
+            [
+                "noise-free data (calibration, synthetic tests)",
+                ", ".join(f"`{n}`" for n in best),
+                f"median rounding error {zero.iloc[0]:.2g} deg against up to {zero.iloc[-1]:.2g}",
+            ]
+        )
     equivalent_from = _equivalent_from(paired)
     if equivalent_from is not None:
         rows.append(["noisy data", "any", f"all equivalent from noise {equivalent_from:g} of the object's size up"])
     reference = paired.reference.iloc[0] if len(paired) else study.reference
     noisy = errors[(errors.noise > 0) & (errors.estimator == reference) & errors.predicted_median_rotation_deg.notna()]
     if len(noisy) and departing(noisy, "noise", study.confidence) == {}:
-        rows.append(["predicting an estimate's error", "`estimators.covariance` (first order)",
-                     f"inside `{reference}`'s measured median's interval in {int(within(noisy, 'rotation').sum())} "
-                     f"of {len(noisy)} noisy cells of `{experiment.name}`, no noise level departing"])  # fmt: skip
+        rows.append(
+            [
+                "predicting an estimate's error",
+                "`estimators.covariance` (first order)",
+                f"inside `{reference}`'s measured median's interval in {int(within(noisy, 'rotation').sum())} "
+                f"of {len(noisy)} noisy cells of `{experiment.name}`, no noise level departing",
+            ]
+        )
     return rows

@@ -26,8 +26,13 @@ def noise_multipliers(kind: str, anisotropy: tuple[float, float, float]) -> np.n
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
     """One cell per scene, noise kind, size and noise level."""
     study = experiment.settings.noise_study
-    return [(scene, kind, n, level) for scene in study.scenes for kind in study.noise_kinds
-            for n in experiment.settings.sizes for level in study.levels]  # fmt: skip
+    return [
+        (scene, kind, n, level)
+        for scene in study.scenes
+        for kind in study.noise_kinds
+        for n in experiment.settings.sizes
+        for level in study.levels
+    ]
 
 
 def _predicted_errors(
@@ -64,10 +69,13 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         rotation[name], translation[name] = trials.errors(T, T_true, size)
     first_order = prediction.prediction_statistics(False, predicted, rotation)
     for name in estimates:
-        rows.append(cell | {"estimator": name}
-                    | trials.error_statistics(rotation[name], translation[name], results[name][1])
-                    | prediction.median_intervals(rotation[name], translation[name], study.confidence)
-                    | first_order[name])  # fmt: skip
+        rows.append(
+            cell
+            | {"estimator": name}
+            | trials.error_statistics(rotation[name], translation[name], results[name][1])
+            | prediction.median_intervals(rotation[name], translation[name], study.confidence)
+            | first_order[name]
+        )
     for name, T in estimates.items():
         if name == reference:
             continue
@@ -76,12 +84,19 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
         difference = paired_difference(rotation[name], rotation[reference], study.confidence, same)
         margin = study.equivalence_margin * trials.quantile(rotation[reference], 0.5)
         returned = np.isfinite(spread)
-        paired.append(cell | {
-            "estimator": name, "reference": reference, "trials": difference.trials,
-            "same_to_rounding": int(same.sum()),
-            "median_rotation_difference_deg": difference.median, "ci_low_deg": difference.low,
-            "ci_high_deg": difference.high, "differs": difference.differs,
-            "equivalent": bool(same[returned].all()) or difference.equivalent(margin),
-            "max_estimate_difference_deg": trials.quantile(spread, 1.0),
-        })  # fmt: skip
+        paired.append(
+            cell
+            | {
+                "estimator": name,
+                "reference": reference,
+                "trials": difference.trials,
+                "same_to_rounding": int(same.sum()),
+                "median_rotation_difference_deg": difference.median,
+                "ci_low_deg": difference.low,
+                "ci_high_deg": difference.high,
+                "differs": difference.differs,
+                "equivalent": bool(same[returned].all()) or difference.equivalent(margin),
+                "max_estimate_difference_deg": trials.quantile(spread, 1.0),
+            }
+        )
     return {"errors": rows, "paired": paired}

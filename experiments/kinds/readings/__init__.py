@@ -16,8 +16,18 @@ from .. import Kind
 
 AGGREGATIONS = ("mean_sd_ddof1", "mean_sd_ddof0", "median_sd", "single_set", "pooled", "rms_sd")
 """How a size's sets x draws estimates become one sd per parameter; `mean_sd_ddof1` is the suite's Table 3."""
-ORIGINS = ("corner", "centroid", "box_centre", "corner_x", "corner_y", "corner_z", "corner_xy", "corner_xz",
-           "corner_yz", "corner_xyz")  # fmt: skip
+ORIGINS = (
+    "corner",
+    "centroid",
+    "box_centre",
+    "corner_x",
+    "corner_y",
+    "corner_z",
+    "corner_xy",
+    "corner_xz",
+    "corner_yz",
+    "corner_xyz",
+)
 """Where the model's origin is: the stand-in's lowest box corner (the suite's Table 3), the vertices' centroid, the
 box centre, and the box's other seven corners (`corner_xz`: at the box's largest x and z, lowest y)."""
 SAMPLINGS = ("without", "with")

@@ -97,11 +97,14 @@ def _columns_table(columns: pd.DataFrame, floor: float) -> pd.DataFrame:
         for sampling in SAMPLINGS:
             row = [f"`{aggregation}`", f"`{sampling}`"]
             for method in METHODS:
-                part = columns[(columns.aggregation == aggregation) & (columns.sampling == sampling)
-                               & (columns.method == method)].set_index("origin")  # fmt: skip
+                part = columns[
+                    (columns.aggregation == aggregation) & (columns.sampling == sampling) & (columns.method == method)
+                ].set_index("origin")
                 best = part.column_p.idxmax()
-                row += [" / ".join(_p(part.loc[o, "column_p"], floor) for o in ORIGINS[:3]),
-                        f"{_p(part.loc[best, 'column_p'], floor)} (`{best}`)"]  # fmt: skip
+                row += [
+                    " / ".join(_p(part.loc[o, "column_p"], floor) for o in ORIGINS[:3]),
+                    f"{_p(part.loc[best, 'column_p'], floor)} (`{best}`)",
+                ]
             rows.append(row)
     header = ["aggregation", "sampling"]
     for method in METHODS:
@@ -198,17 +201,22 @@ def verdicts(cells: pd.DataFrame, columns: pd.DataFrame, limits: pd.DataFrame, f
             f"(whole-column p {_p(best.column_p, floor)}, "
             f"{best.reproduced_cells} of {best.cells} cells in range); under the stated reading p is "
             f"{_p(stated.column_p, floor)} ({stated.reproduced_cells} of {stated.cells} in range). "
-            + (f"{len(plausible)} of {len(columns[columns.method == method])} readings "
-               f"{'gives' if len(plausible) == 1 else 'give'} p >= {ALPHA:g}."
-               if len(plausible) else f"No reading gives p >= {ALPHA:g}: the column as a whole fits none of them.")
-        )  # fmt: skip
+            + (
+                f"{len(plausible)} of {len(columns[columns.method == method])} readings "
+                f"{'gives' if len(plausible) == 1 else 'give'} p >= {ALPHA:g}."
+                if len(plausible)
+                else f"No reading gives p >= {ALPHA:g}: the column as a whole fits none of them."
+            )
+        )
         lines.append(
             f"- **Noise, {method}:** under the stated reading the {method} column fits best at sigma = "
             f"{stated.sigma_best:.3g} (whole-column p {_p(stated.sigma_best_p, floor)} there); "
-            + (f"the sigmas at which its p is at least {ALPHA:g} are {stated.sigma_low:.3g}-{stated.sigma_high:.3g}."
-               if pd.notna(stated.sigma_low) else f"at no sigma is its p at least {ALPHA:g}: the column's shape, not "
-               "its level, is what misses.")
-        )  # fmt: skip
+            + (
+                f"the sigmas at which its p is at least {ALPHA:g} are {stated.sigma_low:.3g}-{stated.sigma_high:.3g}."
+                if pd.notna(stated.sigma_low)
+                else f"at no sigma is its p at least {ALPHA:g}: the column's shape, not its level, is what misses."
+            )
+        )
     lines += _theta_fall(columns)
     lines += _not_attainable(cells, limits)
     return lines
@@ -259,15 +267,30 @@ def _cells_table(cells: pd.DataFrame) -> pd.DataFrame:
         stated = own[_is_stated(own)].iloc[0]
         row.append(f"{'yes' if stated.reproduced else 'no'} ({number(stated.low)}-{number(stated.high)})")
         rows.append(row)
-    return pd.DataFrame(rows, columns=["method", "N", "parameter", "published", *(f"`{a}`" for a in AGGREGATIONS),
-                                       "stated reading (95% range)"])  # fmt: skip
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "method",
+            "N",
+            "parameter",
+            "published",
+            *(f"`{a}`" for a in AGGREGATIONS),
+            "stated reading (95% range)",
+        ],
+    )
 
 
 def _limits_table(limits: pd.DataFrame) -> pd.DataFrame:
-    out = limits.assign(cell=[f"{p:.2g} ({h:.2g})" for p, h in zip(limits.probability_at_most, limits.probability_holm,
-                                                                   strict=True)])  # fmt: skip
-    wide = out.pivot_table(index=["methods", "N", "parameter", "published", "limit"], columns="aggregation",
-                           values="cell", aggfunc="first", sort=False).reset_index()  # fmt: skip
+    out = limits.assign(
+        cell=[f"{p:.2g} ({h:.2g})" for p, h in zip(limits.probability_at_most, limits.probability_holm, strict=True)]
+    )
+    wide = out.pivot_table(
+        index=["methods", "N", "parameter", "published", "limit"],
+        columns="aggregation",
+        values="cell",
+        aggfunc="first",
+        sort=False,
+    ).reset_index()
     wide = wide[["methods", "N", "parameter", "published", "limit", *AGGREGATIONS]]
     wide["parameter"] = wide.parameter.map(LABELS)
     wide["published"] = wide.published.map(number)

@@ -216,14 +216,22 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
             reading = {"aggregation": aggregation, "origin": origin, "sampling": sampling}
             values = {n: model[n][(aggregation, origin)] for n in sizes}
             for method in METHODS:
-                rows = [reading | {"N": n, "parameter": p, "method": method}
-                        | cell_statistics(values[n][:, i], float(paper.loc[(method, n), f"sd_{p}"]))
-                        for n in sizes for i, p in enumerate(PARAMETERS)]  # fmt: skip
+                rows = [
+                    reading
+                    | {"N": n, "parameter": p, "method": method}
+                    | cell_statistics(values[n][:, i], float(paper.loc[(method, n), f"sd_{p}"]))
+                    for n in sizes
+                    for i, p in enumerate(PARAMETERS)
+                ]
                 cell_rows += rows
                 column_rows.append(reading | {"method": method} | column_statistics(rows, values, experiment))
-            check_rows += [reading | {"N": n, "parameter": p}
-                           | check_statistics(exact[n][(aggregation, origin)][:, i], values[n][:, i])
-                           for n in sizes for i, p in enumerate(PARAMETERS)]  # fmt: skip
+            check_rows += [
+                reading
+                | {"N": n, "parameter": p}
+                | check_statistics(exact[n][(aggregation, origin)][:, i], values[n][:, i])
+                for n in sizes
+                for i, p in enumerate(PARAMETERS)
+            ]
     return {"cells": cell_rows, "columns": column_rows, "limits": [], "check": check_rows}
 
 
@@ -233,10 +241,14 @@ def cell_statistics(values: np.ndarray, published_value: float) -> dict:
     ordered = np.sort(values)
     low, median, high = np.quantile(ordered, [ALPHA / 2, 0.5, 1 - ALPHA / 2])
     return {
-        "published": published_value, "median": float(median), "low": float(low), "high": float(high),
+        "published": published_value,
+        "median": float(median),
+        "low": float(low),
+        "high": float(high),
         "range_relative_se": max(_quantile_relative_se(ordered, q) for q in (ALPHA / 2, 1 - ALPHA / 2)),
-        "p_value": p_value(values, published_value), "reproduced": bool(low <= published_value <= high),
-    }  # fmt: skip
+        "p_value": p_value(values, published_value),
+        "reproduced": bool(low <= published_value <= high),
+    }
 
 
 def _quantile_relative_se(ordered: np.ndarray, q: float) -> float:
@@ -268,9 +280,11 @@ def column_statistics(rows: list[dict], values: dict[int, np.ndarray], experimen
     offset = observed - mean
     distance = float(np.sqrt(((offset / sd) ** 2).mean()))
     out = {
-        "cells": len(rows), "reproduced_cells": sum(r["reproduced"] for r in rows), "column_distance": distance,
+        "cells": len(rows),
+        "reproduced_cells": sum(r["reproduced"] for r in rows),
+        "column_distance": distance,
         "column_p": float(((replicated >= distance).sum() + 1) / (len(replicated) + 1)),
-    }  # fmt: skip
+    }
     out |= _theta_ratio(rows, values)
     # Distance^2 at shift s is mean(((offset - s) / sd)^2) = a s^2 - 2 b s + c; the column p is at least ALPHA while
     # the distance is at most the replicated distances' value that ALPHA (R + 1) - 1 of them reach.
@@ -282,10 +296,11 @@ def column_statistics(rows: list[dict], values: dict[int, np.ndarray], experimen
     half = np.sqrt(discriminant) / a if discriminant >= 0 else np.nan
     best_distance = np.sqrt(max(c - b * b / a, 0.0))
     return out | {
-        "sigma_best": float(sigma * np.exp(best)), "sigma_low": float(sigma * np.exp(best - half)),
+        "sigma_best": float(sigma * np.exp(best)),
+        "sigma_low": float(sigma * np.exp(best - half)),
         "sigma_high": float(sigma * np.exp(best + half)),
         "sigma_best_p": float(((replicated >= best_distance).sum() + 1) / (len(replicated) + 1)),
-    }  # fmt: skip
+    }
 
 
 def _theta_ratio(rows: list[dict], values: dict[int, np.ndarray]) -> dict:
@@ -297,11 +312,12 @@ def check_statistics(exact: np.ndarray, model: np.ndarray) -> dict:
     """The full Monte Carlo replications of one cell against its first-order ones."""
     low, high = np.quantile(model, [ALPHA / 2, 1 - ALPHA / 2])
     return {
-        "exact_median": float(np.median(exact)), "model_median": float(np.median(model)),
+        "exact_median": float(np.median(exact)),
+        "model_median": float(np.median(model)),
         "median_ratio": float(np.median(exact) / np.median(model)),
         "exact_in_range": float(((exact >= low) & (exact <= high)).mean()),
         "ks_p": float(stats.ks_2samp(exact, model, method="asymp").pvalue),  # exact p costs 100x, for no gain here
-    }  # fmt: skip
+    }
 
 
 def limit_rows(experiment: Experiment) -> list[dict]:
@@ -322,11 +338,17 @@ def limit_rows(experiment: Experiment) -> list[dict]:
         part = []
         for (n, p, value), methods in distinct.items():
             limit = limits[n][p]
-            part.append({
-                "aggregation": aggregation, "methods": " and ".join(methods), "N": n, "parameter": p,
-                "published": value, "limit": limit,
-                "probability_at_most": probability_at_most(aggregation, value / limit, sets, draws),
-            })  # fmt: skip
+            part.append(
+                {
+                    "aggregation": aggregation,
+                    "methods": " and ".join(methods),
+                    "N": n,
+                    "parameter": p,
+                    "published": value,
+                    "limit": limit,
+                    "probability_at_most": probability_at_most(aggregation, value / limit, sets, draws),
+                }
+            )
         rows += with_holm(part)
     return rows
 

@@ -11,8 +11,12 @@ from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG
 from . import OWN_KISS_ICP
 
-TITLES = {"synthetic": "synthetic partial views of the Feeder", "stanford-bunny": "Stanford bunny scan pairs",
-          "small-gicp": "LiDAR pair (small_gicp)", "3dmatch-demo": "3DMatch demo pair"}  # fmt: skip
+TITLES = {
+    "synthetic": "synthetic partial views of the Feeder",
+    "stanford-bunny": "Stanford bunny scan pairs",
+    "small-gicp": "LiDAR pair (small_gicp)",
+    "3dmatch-demo": "3DMatch demo pair",
+}
 
 
 def section(ctx: ReportContext, experiment: Experiment) -> str:
@@ -55,8 +59,12 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
 
 def _spreads(runs: pd.DataFrame) -> pd.Series:
     """Per pair and front-end, the spread of the rotation errors of the estimators that minimise the joint cost."""
-    joint = runs[(runs.status == "ok") & (runs.estimator != "faugeras-hebert") & (runs.ignored.fillna("") == "")
-                 & (runs.estimator != OWN_KISS_ICP)]  # fmt: skip
+    joint = runs[
+        (runs.status == "ok")
+        & (runs.estimator != "faugeras-hebert")
+        & (runs.ignored.fillna("") == "")
+        & (runs.estimator != OWN_KISS_ICP)
+    ]
     return joint.groupby(["pair", "frontend"]).rotation_error_deg.agg(np.ptp)
 
 
@@ -74,9 +82,13 @@ def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
             "- Within a front-end, the estimators that minimise the same cost "
             + ("end at the same pose" if same else "end at different poses")
             + f": the largest spread of their rotation errors on one pair is {spread.max():.2g} degrees"
-            + (f", within rounding ({SAME_TO_ROUNDING_DEG:g}). The choice of estimator does not change ICP's "
-               "result; the front-end does." if same else f", beyond rounding ({SAME_TO_ROUNDING_DEG:g}).")
-        )  # fmt: skip
+            + (
+                f", within rounding ({SAME_TO_ROUNDING_DEG:g}). The choice of estimator does not change ICP's "
+                "result; the front-end does."
+                if same
+                else f", beyond rounding ({SAME_TO_ROUNDING_DEG:g})."
+            )
+        )
     separate = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "faugeras-hebert")]
     joint_normals = runs[(runs.frontend == "kdtree+normals") & (runs.estimator == "dq")]
     if len(separate) and len(joint_normals):
@@ -161,6 +173,10 @@ def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     evidence = ", ".join(f"{f} {int(n)}/{runs.pair.nunique()}" for f, n in solved.items())
     same = not _joint_spread(runs) > SAME_TO_ROUNDING_DEG  # no joint runs to compare: nothing says otherwise
     poses = "such estimators end at the same pose" if same else "such estimators end at different poses"
-    return [[f"ICP on {TITLES[experiment.settings.registration.dataset]}",
-             "any estimator that minimises the joint cost; choose the front-end" if same else "see the section",
-             f"pairs solved with `dq`: {evidence}; {poses}"]]  # fmt: skip
+    return [
+        [
+            f"ICP on {TITLES[experiment.settings.registration.dataset]}",
+            "any estimator that minimises the joint cost; choose the front-end" if same else "see the section",
+            f"pairs solved with `dq`: {evidence}; {poses}",
+        ]
+    ]

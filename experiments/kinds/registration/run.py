@@ -125,22 +125,47 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
             T = result.transform
     except (ValueError, ArithmeticError, EstimatorError) as error:
         failure = f"{error}" if isinstance(error, EstimatorError) else ""  # an estimator's own failure, named
-        rows.append(row | {"status": type(error).__name__, "converged": False, "iterations": 0,
-                           "rotation_error_deg": np.nan, "translation_error": np.nan, "success": False,
-                           "ignored": "", "failures": failure, "wall_s": time.perf_counter() - began})  # fmt: skip
+        rows.append(
+            row
+            | {
+                "status": type(error).__name__,
+                "converged": False,
+                "iterations": 0,
+                "rotation_error_deg": np.nan,
+                "translation_error": np.nan,
+                "success": False,
+                "ignored": "",
+                "failures": failure,
+                "wall_s": time.perf_counter() - began,
+            }
+        )
         return {"runs": rows, "history": history}
     rotation, translation = _errors(T, pair.T_target_source)
-    rows.append(row | {
-        "status": "ok", "converged": result.converged if result else True,
-        "iterations": result.iterations if result else 0,
-        "rotation_error_deg": rotation, "translation_error": translation,
-        "success": bool(rotation < study.success_rotation_deg and translation < study.success_translation),
-        "ignored": " ".join(result.ignored) if result else "", "failures": "", "wall_s": time.perf_counter() - began,
-    })  # fmt: skip
+    rows.append(
+        row
+        | {
+            "status": "ok",
+            "converged": result.converged if result else True,
+            "iterations": result.iterations if result else 0,
+            "rotation_error_deg": rotation,
+            "translation_error": translation,
+            "success": bool(rotation < study.success_rotation_deg and translation < study.success_translation),
+            "ignored": " ".join(result.ignored) if result else "",
+            "failures": "",
+            "wall_s": time.perf_counter() - began,
+        }
+    )
     if result and pair.name == history_pair:
         for k, step in enumerate([None, *result.history]):
             pose = result.initial if step is None else step.pose
             rotation, translation = _errors(pose, pair.T_target_source)
-            history.append(row | {"iteration": k, "pairs": 0 if step is None else step.pairs,
-                                  "rotation_error_deg": rotation, "translation_error": translation})  # fmt: skip
+            history.append(
+                row
+                | {
+                    "iteration": k,
+                    "pairs": 0 if step is None else step.pairs,
+                    "rotation_error_deg": rotation,
+                    "translation_error": translation,
+                }
+            )
     return {"runs": rows, "history": history}

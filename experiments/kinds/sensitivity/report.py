@@ -49,20 +49,29 @@ def _summary_table(features: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for group, frame in features.groupby("group", sort=False):
         if group in GROUPED:
-            rows.append([
-                f"{len(frame)} shapes: {frame.variant.iloc[0].rsplit(',', 1)[0]}",
-                f"{_span(frame.levels_reproduced)} of {frame.cells.iloc[0]}",
-                f"{_span(frame.theta_ratio, 2)} (95% ranges {frame.theta_ratio_low.min():.2f}-"
-                f"{frame.theta_ratio_high.max():.2f})",
-                f"{int(frame.scaling_reproduced.sum())} of {len(frame)}",
-                f"{_span(frame.orderings_reproduced)} of {frame.sizes.iloc[0]}",
-            ])  # fmt: skip
+            rows.append(
+                [
+                    f"{len(frame)} shapes: {frame.variant.iloc[0].rsplit(',', 1)[0]}",
+                    f"{_span(frame.levels_reproduced)} of {frame.cells.iloc[0]}",
+                    f"{_span(frame.theta_ratio, 2)} (95% ranges {frame.theta_ratio_low.min():.2f}-"
+                    f"{frame.theta_ratio_high.max():.2f})",
+                    f"{int(frame.scaling_reproduced.sum())} of {len(frame)}",
+                    f"{_span(frame.orderings_reproduced)} of {frame.sizes.iloc[0]}",
+                ]
+            )
             continue
         for r in frame.itertuples():
             ratio = f"{r.theta_ratio:.2f} ({r.theta_ratio_low:.2f}-{r.theta_ratio_high:.2f})"
             scaling = "yes" if r.scaling_reproduced else "no"
-            rows.append([r.variant, f"{r.levels_reproduced} of {r.cells}", ratio, scaling,
-                         f"{r.orderings_reproduced} of {r.sizes}"])  # fmt: skip
+            rows.append(
+                [
+                    r.variant,
+                    f"{r.levels_reproduced} of {r.cells}",
+                    ratio,
+                    scaling,
+                    f"{r.orderings_reproduced} of {r.sizes}",
+                ]
+            )
     scaling = f"theta N=10/N=30 (published {features.published_theta_ratio.iloc[0]:.2f})"
     return pd.DataFrame(rows, columns=["variant", "levels in range", scaling, "N-scaling", "x, y, z order"])
 

@@ -105,8 +105,10 @@ def ordered_alike(values: np.ndarray, reference: np.ndarray) -> bool:
     """Whether x, y, z are ordered as in the reference (a tie there allows either order)."""
     return all(
         (values[i] < values[j]) == (reference[i] < reference[j])
-        for i in range(3) for j in range(3) if reference[i] != reference[j]
-    )  # fmt: skip
+        for i in range(3)
+        for j in range(3)
+        if reference[i] != reference[j]
+    )
 
 
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
@@ -120,22 +122,35 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     alpha = 1 - CONFIDENCE
     levels, aggregates, orderings = [], {}, 0
     for n in sizes:
-        values = simulated_aggregates(experiment, vertices, n, scenes.rng_for(experiment, SIMULATION_STREAM,
-                                                                              cell_index, n))  # fmt: skip
+        values = simulated_aggregates(
+            experiment, vertices, n, scenes.rng_for(experiment, SIMULATION_STREAM, cell_index, n)
+        )
         aggregates[n] = values
         low, high = np.quantile(values, alpha / 2, axis=0), np.quantile(values, 1 - alpha / 2, axis=0)
         reference = column.loc[n, [f"sd_{p}" for p in PARAMETERS]].to_numpy(dtype=float)
         for i, p in enumerate(PARAMETERS):
-            levels.append({
-                "group": group, "variant": name, "n_points": n, "parameter": p,
-                "expected": float(values[:, i].mean()), "low": float(low[i]), "high": float(high[i]),
-                "published": float(reference[i]), "consistent": bool(low[i] <= reference[i] <= high[i]),
-            })  # fmt: skip
+            levels.append(
+                {
+                    "group": group,
+                    "variant": name,
+                    "n_points": n,
+                    "parameter": p,
+                    "expected": float(values[:, i].mean()),
+                    "low": float(low[i]),
+                    "high": float(high[i]),
+                    "published": float(reference[i]),
+                    "consistent": bool(low[i] <= reference[i] <= high[i]),
+                }
+            )
         orderings += ordered_alike(values[:, :3].mean(axis=0), reference[:3])
     feature = {
-        "group": group, "variant": name, "levels_reproduced": sum(r["consistent"] for r in levels),
-        "cells": len(levels), "orderings_reproduced": orderings, "sizes": len(sizes),
-    }  # fmt: skip
+        "group": group,
+        "variant": name,
+        "levels_reproduced": sum(r["consistent"] for r in levels),
+        "cells": len(levels),
+        "orderings_reproduced": orderings,
+        "sizes": len(sizes),
+    }
     feature |= _scaling(aggregates, column)
     return {"levels": levels, "features": [feature]}
 

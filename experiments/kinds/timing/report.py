@@ -182,10 +182,12 @@ def assess(blocks: pd.DataFrame, first: int, last: int, seed: int) -> Assessed:
     if len(large) >= 2:
         at = [sizes.index(n) for n in large]
         samples = np.asarray(large, float)
-        slope = percentile_interval(float(log_slopes(samples, fastest[at][None])[0]),
-                                    log_slopes(samples, replicates[:, at]))  # fmt: skip
-        per_sample = percentile_interval(affine_fit(samples, fastest[at])[1],
-                                         _weighted_fits(samples, replicates[:, at])[1])  # fmt: skip
+        slope = percentile_interval(
+            float(log_slopes(samples, fastest[at][None])[0]), log_slopes(samples, replicates[:, at])
+        )
+        per_sample = percentile_interval(
+            affine_fit(samples, fastest[at])[1], _weighted_fits(samples, replicates[:, at])[1]
+        )
     if first in sizes and last in sizes and first < last:
         i, j = sizes.index(first), sizes.index(last)
         ratio = percentile_interval(float(fastest[j] / fastest[i]), replicates[:, j] / replicates[:, i])
@@ -274,19 +276,21 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
     rows = []
     for name, a in assessed.items():
         start, end = by_size.loc[(name, first)], by_size.loc[(name, last)]
-        rows.append([
-            f"`{name}`",
-            Interval(start.median_s, start.low_s, start.high_s).scaled(1e6),
-            Interval(end.median_s, end.low_s, end.high_s).scaled(1e6),
-            f"{a.ratio.scaled(1, 2)}: {a.range_verdict}" if a.ratio else NO_SLOPE,
-            Interval(end.ratio, end.ratio_low, end.ratio_high).scaled(1),
-            Interval(end.per_problem_batched_s, end.batched_low_s, end.batched_high_s).scaled(1e6, 2),
-            f"{a.fixed * 1e6:,.1f}",
-            _span(a.sizes),
-            _slope_cell(a),
-            a.per_sample.scaled(1e9) if a.per_sample else "-",
-            _paper_per_ours(a),
-        ])  # fmt: skip
+        rows.append(
+            [
+                f"`{name}`",
+                Interval(start.median_s, start.low_s, start.high_s).scaled(1e6),
+                Interval(end.median_s, end.low_s, end.high_s).scaled(1e6),
+                f"{a.ratio.scaled(1, 2)}: {a.range_verdict}" if a.ratio else NO_SLOPE,
+                Interval(end.ratio, end.ratio_low, end.ratio_high).scaled(1),
+                Interval(end.per_problem_batched_s, end.batched_low_s, end.batched_high_s).scaled(1e6, 2),
+                f"{a.fixed * 1e6:,.1f}",
+                _span(a.sizes),
+                _slope_cell(a),
+                a.per_sample.scaled(1e9) if a.per_sample else "-",
+                _paper_per_ours(a),
+            ]
+        )
     columns = [
         "estimator",
         f"one call, {first} samples (us)",
@@ -477,8 +481,9 @@ def draw(table: pd.DataFrame) -> plt.Figure:
             small = rows[rows["n_samples"] <= PAPER_MAX_SAMPLES]
             median = small["median_s"] * 1e6
             spread = [median - small["low_s"] * 1e6, small["high_s"] * 1e6 - median]
-            linear.errorbar(small["n_samples"], median, yerr=spread, fmt="o-", color=color, ms=3, capsize=2,
-                            label=label)  # fmt: skip
+            linear.errorbar(
+                small["n_samples"], median, yerr=spread, fmt="o-", color=color, ms=3, capsize=2, label=label
+            )
     samples = sorted(table["n_samples"].unique())
     axes.plot(
         samples,

@@ -223,8 +223,9 @@ def plan(experiment: Experiment, name: str, n: int) -> _Size:
     estimator = estimators.get(name)
     n_points, n_directions = split_samples(n, estimator.supports_directions)
     least = least_calls(timing, n)
-    single = timer(partial(estimator.estimate, **_problem(experiment, n_points, n_directions, 1)), least,
-                   timing.block_seconds)  # fmt: skip
+    single = timer(
+        partial(estimator.estimate, **_problem(experiment, n_points, n_directions, 1)), least, timing.block_seconds
+    )
     reference = timer(_reference(experiment, n), least, timing.block_seconds, CPU_CLOCK)
     batch = batch_size(timing, n, single.seconds)
     batched = None
@@ -244,18 +245,33 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     timing = experiment.settings.timing
     with one_thread():
         sizes = [plan(experiment, name, n) for n in timed_sizes(experiment, name)]
-        blocks = [{
-            "estimator": name, "n_samples": size.n, "block": block,
-            "single_s": size.single.fastest(), "reference_s": size.reference.fastest(),
-            "per_problem_batched_s": size.batched.fastest() / size.batch if size.batched else float("nan"),
-        } for block in range(timing.blocks) for size in sizes]  # fmt: skip
+        blocks = [
+            {
+                "estimator": name,
+                "n_samples": size.n,
+                "block": block,
+                "single_s": size.single.fastest(),
+                "reference_s": size.reference.fastest(),
+                "per_problem_batched_s": size.batched.fastest() / size.batch if size.batched else float("nan"),
+            }
+            for block in range(timing.blocks)
+            for size in sizes
+        ]
     blocks.sort(key=lambda row: (row["n_samples"], row["block"]))
     frame = pd.DataFrame(blocks)
-    summaries = [{
-        "estimator": name, "n_samples": size.n, "n_points": size.n_points, "n_directions": size.n_directions,
-        **intervals(frame[frame.n_samples == size.n]), "batch_size": size.batch, "blocks": timing.blocks,
-        "clock": size.single.clock_name,
-    } for size in sizes]  # fmt: skip
+    summaries = [
+        {
+            "estimator": name,
+            "n_samples": size.n,
+            "n_points": size.n_points,
+            "n_directions": size.n_directions,
+            **intervals(frame[frame.n_samples == size.n]),
+            "batch_size": size.batch,
+            "blocks": timing.blocks,
+            "clock": size.single.clock_name,
+        }
+        for size in sizes
+    ]
     return {"timing": summaries, "blocks": blocks}
 
 
@@ -310,11 +326,21 @@ def conditions_cell(experiment: Experiment, name: str, n: int) -> list[dict]:
     rows = []
     for label, (_, points, directions, threads) in plan.items():
         median, low, high = median_interval(np.array(times[label]))
-        rows.append({
-            "estimator": name, "n_samples": n, "condition": label, "n_points": points, "n_directions": directions,
-            "threads": threads, "clock": timers[label].clock_name, "median_s": median, "low_s": low, "high_s": high,
-            "blocks": timing.blocks,
-        })  # fmt: skip
+        rows.append(
+            {
+                "estimator": name,
+                "n_samples": n,
+                "condition": label,
+                "n_points": points,
+                "n_directions": directions,
+                "threads": threads,
+                "clock": timers[label].clock_name,
+                "median_s": median,
+                "low_s": low,
+                "high_s": high,
+                "blocks": timing.blocks,
+            }
+        )
     return rows
 
 
@@ -326,7 +352,14 @@ def intervals(blocks: pd.DataFrame) -> dict[str, float]:
     batched = blocks.per_problem_batched_s.dropna()
     batched_s, batched_low, batched_high = median_interval(batched) if len(batched) else (float("nan"),) * 3
     return {
-        "median_s": median, "low_s": low, "high_s": high, "reference_s": float(blocks.reference_s.median()),
-        "ratio": ratio, "ratio_low": ratio_low, "ratio_high": ratio_high,
-        "per_problem_batched_s": batched_s, "batched_low_s": batched_low, "batched_high_s": batched_high,
-    }  # fmt: skip
+        "median_s": median,
+        "low_s": low,
+        "high_s": high,
+        "reference_s": float(blocks.reference_s.median()),
+        "ratio": ratio,
+        "ratio_low": ratio_low,
+        "ratio_high": ratio_high,
+        "per_problem_batched_s": batched_s,
+        "batched_low_s": batched_low,
+        "batched_high_s": batched_high,
+    }
