@@ -2,6 +2,8 @@
 `rigidbench/experiments`), so that a process with the copy's folder on PYTHONPATH imports the copy."""
 
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import rigidbench
@@ -19,3 +21,14 @@ def copy_packages(folder: Path, code: Path = CODE) -> Path:
     for name in ("estimators", "experiments"):
         shutil.copytree(code / name, package / name, ignore=shutil.ignore_patterns("__pycache__"))
     return package
+
+
+EXAMPLE_PLUGIN = Path(__file__).resolve().parents[1] / "examples" / "rigidbench-example-plugin"
+
+
+def install_example_plugin(site: Path) -> Path:
+    """Install the example plugin with pip into its own folder `site` (for PYTHONPATH): nothing in the checkout
+    changes."""
+    pip = ["pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--no-index", "--target", str(site)]
+    subprocess.run([sys.executable, "-m", *pip, str(EXAMPLE_PLUGIN)], check=True)
+    return site

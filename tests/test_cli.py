@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from copies import install_example_plugin
 
 from rigidbench.estimators.registry import builtin_names
 from rigidbench.experiments.cli import UnknownEstimatorError, main
@@ -108,22 +109,7 @@ def test_broken_plugin_gives_one_warning(tmp_path):
 def test_separately_installed_package_is_listed_and_checked(tmp_path):
     # Install the example plugin with pip into its own folder: nothing in this repository changes.
     site = tmp_path / "site"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--no-deps",
-            "--no-build-isolation",
-            "--no-index",
-            "--target",
-            str(site),
-            str(ROOT / "examples" / "rigidbench-example-plugin"),
-        ],
-        check=True,
-    )
+    install_example_plugin(site)
     listed = _rigidbench("list", pythonpath=site)
     assert listed.returncode == 0, listed.stderr
     assert "kabsch-example" in listed.stdout and "Kabsch" in listed.stdout

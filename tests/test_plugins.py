@@ -9,6 +9,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from copies import install_example_plugin
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -209,22 +210,7 @@ def test_evaluate_writes_a_report_card_with_the_plugins_package(tmp_path):
     import json
 
     site = tmp_path / "site"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--no-deps",
-            "--no-build-isolation",
-            "--no-index",
-            "--target",
-            str(site),
-            str(ROOT / "examples" / "rigidbench-example-plugin"),
-        ],
-        check=True,
-    )
+    install_example_plugin(site)
     out = tmp_path / "evaluation"
     result = _rigidbench(site, "evaluate", "kabsch-example", "--experiments", "table3", "--out", str(out))
     assert result.returncode == 0, result.stdout + result.stderr
