@@ -7,6 +7,10 @@ from ...shared_settings import Protocol
 from .. import Kind
 
 MIN_BLOCKS = 6
+CONDITION_LABELS = ("fig4", "points", "points, all threads", "points alone")
+"""The conditions cell's rows: Fig. 4's problem (points and unit directions, one thread); the same number of
+samples as points only, on one thread and on all the kernels' threads (the benchmarks' conditions,
+`results/benchmarks.md`); and Fig. 4's points without its directions, on one thread."""
 """The fewest blocks whose median has a distribution-free 95% interval (`stats.median_interval`)."""
 
 

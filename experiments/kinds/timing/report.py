@@ -29,6 +29,7 @@ from ...figures import plt
 from ...markdown import table as markdown_table
 from ...paper_values import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
 from ...report_context import ReportContext
+from . import CONDITION_LABELS
 
 PER_SAMPLE_SHARE = 0.9
 """The slope is taken over the sizes where the per-sample part of the affine fit over all sizes (time = fixed + per
@@ -420,11 +421,11 @@ def _conditions(ctx: ReportContext, experiment: Experiment) -> pd.DataFrame | No
 
 def conditions_sentence(conditions: pd.DataFrame | None) -> str:
     """Why Fig. 4's time at the largest size differs from the benchmarks' (`results/benchmarks.md`: points only, on
-    every thread), from the conditions the run timed side by side (`run.CONDITION_LABELS`)."""
+    every thread), from the conditions the run timed side by side (`CONDITION_LABELS`)."""
     if conditions is None or conditions.empty:
         return "- Fig. 4's largest size was not timed under the benchmarks' conditions, so their gap is not explained."
     rows = conditions.set_index("condition")
-    fig4, points, threads, alone = (rows.loc[c] for c in ("fig4", "points", "points, all threads", "points alone"))
+    fig4, points, threads, alone = (rows.loc[c] for c in CONDITION_LABELS)
     name, n = f"`{fig4.estimator}`", int(fig4.n_samples)
     directions, own_points = int(fig4.n_directions), int(fig4.n_points)
     per_point, per_direction = alone.median_s / own_points, (fig4.median_s - alone.median_s) / max(directions, 1)

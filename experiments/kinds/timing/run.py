@@ -31,6 +31,7 @@ from rigidbench import estimators
 from ... import scenes
 from ...experiment import Experiment
 from ...stats import median_interval
+from . import CONDITION_LABELS
 
 
 def split_samples(n_samples: int, supports_directions: bool) -> tuple[int, int]:
@@ -289,14 +290,8 @@ def batch_size(timing, n: int, single_s: float) -> int:
     return batch if batch >= 2 else 0
 
 
-CONDITION_LABELS = ("fig4", "points", "points, all threads", "points alone")
-"""The conditions cell's rows: Fig. 4's problem (points and unit directions, one thread); the same number of
-samples as points only, on one thread and on all the kernels' threads (the benchmarks' conditions,
-`results/benchmarks.md`); and Fig. 4's points without its directions, on one thread."""
-
-
 def conditions_cell(experiment: Experiment, name: str, n: int) -> list[dict]:
-    """One estimator at one size under the conditions of `CONDITION_LABELS`, interleaved in the same blocks, so
+    """One estimator at one size under the `CONDITION_LABELS`, interleaved in the same blocks, so
     that the report can say how much of the gap between Fig. 4 and the benchmarks each difference makes. On all
     threads the time is wall-clock (the calling thread's CPU time would miss the others' work)."""
     timing = experiment.settings.timing
@@ -306,12 +301,9 @@ def conditions_cell(experiment: Experiment, name: str, n: int) -> list[dict]:
     alone = {k: v for k, v in fig4.items() if k.endswith("points")}
     plain = _problem(experiment, n, 0, 1)
     everything = all_kernel_threads()
-    plan = {  # label -> (inputs, points, directions, kernel threads)
-        "fig4": (fig4, n_points, n_directions, 1),
-        "points": (plain, n, 0, 1),
-        "points, all threads": (plain, n, 0, everything),
-        "points alone": (alone, n_points, 0, 1),
-    }
+    # label -> (inputs, points, directions, kernel threads), in the order of CONDITION_LABELS
+    setups = [(fig4, n_points, n_directions, 1), (plain, n, 0, 1), (plain, n, 0, everything), (alone, n_points, 0, 1)]
+    plan = dict(zip(CONDITION_LABELS, setups, strict=True))
     least = least_calls(timing, n)
     timers, times = {}, {label: [] for label in plan}
     with threadpool_limits(limits=1, user_api="blas"):
