@@ -60,9 +60,9 @@ def current() -> Backend:
     """The backend the built-in estimators run now, in this thread (numpy where numba is missing and the compiled
     one was not asked for)."""
     choice = _chosen.get()
-    if choice.name == "compiled" and not choice.explicit and _numba_missing():
-        return "numpy"
-    return choice.name
+    if choice.explicit or choice.name != "compiled":
+        return choice.name
+    return "numpy" if _numba_missing() else "compiled"
 
 
 def select(name: Backend) -> None:
@@ -115,7 +115,7 @@ def kernels_for(method: str) -> "Kernels | None":
         return None
     changed = agreement.changed_sources(method)
     if not changed:
-        return kernels()
+        return _loaded()  # `kernels()` without asking `current()` again: this is every estimate's path
     if method not in _unchecked_warned:
         _unchecked_warned.add(method)
         warnings.warn(
