@@ -73,8 +73,9 @@ SHARED_SCIENCE = ("table3", "first_order")
 
 
 def _module_name(path: Path) -> str:
-    parts = path.relative_to(EXPERIMENTS).with_suffix("").parts
-    return ".".join(("rigidbench.experiments", *(parts[:-1] if parts[-1] == "__init__" else parts)))
+    """The import name of a module file of either package (`estimators/a/b.py` -> `rigidbench.estimators.a.b`)."""
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(("rigidbench", *(parts[:-1] if parts[-1] == "__init__" else parts)))
 
 
 def imported_modules(source: str, module: str, is_package: bool, known: frozenset[str] | None = None) -> set[str]:
@@ -98,9 +99,7 @@ def _suite_modules() -> dict[str, Path]:
     """Every module of both packages by its import name."""
     modules = {}
     for folder in ("estimators", "experiments"):
-        for path in (ROOT / folder).rglob("*.py"):
-            parts = path.relative_to(ROOT / folder).with_suffix("").parts
-            modules[".".join(("rigidbench", folder, *(parts[:-1] if parts[-1] == "__init__" else parts)))] = path
+        modules |= {_module_name(path): path for path in (ROOT / folder).rglob("*.py")}
     return modules
 
 
