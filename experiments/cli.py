@@ -2,6 +2,7 @@
 
 import argparse
 import contextlib
+import json
 import os
 import signal
 import sys
@@ -66,6 +67,16 @@ def _check(args: argparse.Namespace) -> int:
         print(f"\n{len(failed)} check(s) failed, {not_run} not run: " + ", ".join(failed), file=sys.stderr)
         return 1
     print(f"\nall checks passed for {', '.join(selected)}")
+    return 0
+
+
+def _align(args: argparse.Namespace) -> int:
+    from .align import align
+
+    # Only what was given: the library's defaults are the command's.
+    given = {k: getattr(args, k) for k in ("estimator", "frontend", "init", "truth", "data_dir", "inlier_distance")}
+    result = align(args.source, args.target, **{k: v for k, v in given.items() if v is not None})
+    print(json.dumps(result.as_json()) if args.json else result.summary())
     return 0
 
 
@@ -275,6 +286,32 @@ def parser() -> argparse.ArgumentParser:
     check = commands.add_parser("check", help="run the conformance kit on estimators (default: all)")
     check.add_argument("names", nargs="*", metavar="NAME", help="registered estimator names")
     check.set_defaults(run=_check)
+    align = commands.add_parser("align", help="register two scans; with --truth, the pose errors")
+    align.add_argument("source", type=Path, metavar="SOURCE", help="the scan to move (.ply, .pcd, .npy, KITTI .bin)")
+    align.add_argument("target", type=Path, metavar="TARGET", help="the scan it is registered to")
+    align.add_argument("--estimator", metavar="NAME", help="a registered estimator (default: dq)")
+    align.add_argument(
+        "--frontend",
+        help="kdtree (default), kdtree+normals, open3d, open3d+global (global registration first) or kiss-icp",
+    )
+    align.add_argument(
+        "--init",
+        help="start pose: a 4x4 text file or 'identity' (default: the identity; for open3d+global, its global "
+        "registration)",
+    )
+    align.add_argument(
+        "--truth",
+        help="ground truth T_target_source: a 4x4 text file, or DATASET:TARGET:SOURCE (bunny:bun000:bun045), "
+        "small_gicp or 3dmatch",
+    )
+    align.add_argument(
+        "--inlier-distance",
+        type=float,
+        help="what fitness counts (default: 2 x the target's point spacing)",
+    )
+    align.add_argument("--data-dir", type=Path, help=DATA_HELP)
+    align.add_argument("--json", action="store_true", help="one JSON object instead of the text")
+    align.set_defaults(run=_align)
 
     from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 
@@ -343,6 +380,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 _USER_ERRORS = {
+    "align": ("AlignError",),
     "config": ("ConfigError",),
     "atomic": ("OutputFolderError",),
     "diff": ("UncomparableError",),

@@ -32,6 +32,13 @@ class AlignResult:
     def iterations(self) -> int:
         return len(self.history)
 
+    def __repr__(self) -> str:
+        # The dataclass repr printed every iteration's record; the last one says how the loop ended.
+        last = self.history[-1] if self.history else None
+        final = f", pairs={last.pairs}, residual={last.residual:.4g}" if last else ""
+        ignored = f", ignored={self.ignored}" if self.ignored else ""
+        return f"AlignResult(iterations={self.iterations}, converged={self.converged}{final}{ignored})"
+
 
 def run_icp(
     source: np.ndarray,
