@@ -168,7 +168,10 @@ def read_transform(path: Path | str, role: str) -> np.ndarray:
     except ValueError as error:
         raise AlignError(f"{role}: {path} is not a 4x4 matrix of numbers in numpy.loadtxt form: {error}") from None
     name = f"{role} ({path})"
-    if T.shape == (4, 4) and np.isfinite(T).all() and np.linalg.det(T[:3, :3]) > 0:
+    # Only the rotation block is projected: any other fault is check_pose's to report (nearest_rigid rewrites the
+    # bottom row and turns a reflection into a rotation).
+    projectable = T.shape == (4, 4) and np.isfinite(T).all() and np.array_equal(T[3], [0, 0, 0, 1])
+    if projectable and np.linalg.det(T[:3, :3]) > 0:
         deviation = float(np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max())
         if deviation > WRITTEN_DIGITS_TOLERANCE:
             raise AlignError(
@@ -176,7 +179,7 @@ def read_transform(path: Path | str, role: str) -> np.ndarray:
                 f"rounding to the digits written can explain ({WRITTEN_DIGITS_TOLERANCE:g}): a scaled or sheared matrix"
             )
         T = nearest_rigid(T)
-    return check_pose(T, name)  # the shape, finiteness, bottom row and a reflection, each with its own message
+    return check_pose(T, name)
 
 
 def _suggestion(name: str, known) -> str:
