@@ -307,6 +307,7 @@ def parser() -> argparse.ArgumentParser:
     align.add_argument(
         "--inlier-distance",
         type=float,
+        metavar="DISTANCE",
         help="what fitness counts (default: 2 x the target's point spacing)",
     )
     align.add_argument("--data-dir", type=Path, help=DATA_HELP)
