@@ -209,15 +209,15 @@ def _truth(truth, data_dir, source: np.ndarray, target: np.ndarray) -> tuple[np.
     pair = _dataset_truth(truth, datasets.data_dir(data_dir))
     same = [np.array_equal(a, b) for a, b in ((source, pair.source), (target, pair.target))]
     if all(same):
-        return pair.T_target_source, str(truth), []
+        return pair.T_target_source, truth, []
     swapped = np.array_equal(source, pair.target) and np.array_equal(target, pair.source)
     note = (
         f"SOURCE and TARGET are {truth}'s target and source, swapped: a truth spec is DATASET:TARGET:SOURCE"
         if swapped
         else f"{' and '.join(r for r, s in zip(('SOURCE', 'TARGET'), same, strict=True) if not s)} "
-        f"{'is' if same.count(False) == 1 else 'are'} not the scan(s) of {truth}: the errors compare with its truth"
+        f"{'is' if same.count(False) == 1 else 'are'} not {truth}'s own: the errors compare with that pair's truth"
     )
-    return pair.T_target_source, str(truth), [note]
+    return pair.T_target_source, truth, [note]
 
 
 def _init(init) -> np.ndarray | None:

@@ -127,7 +127,7 @@ def test_a_truth_file_written_with_few_digits_is_projected_onto_a_rotation(gener
     assert result.translation_error < np.sqrt(3) * 5e-7 + EXACT * _extent(source)
 
 
-def test_swapped_dataset_scans_are_noted(tmp_path):
+def test_scans_other_than_the_truths_are_noted():
     root = datasets.data_dir()
     try:
         folder = datasets.THREEDMATCH.require(root)
@@ -139,6 +139,8 @@ def test_swapped_dataset_scans_are_noted(tmp_path):
         "SOURCE and TARGET are 3dmatch:ref:src's target and source, swapped: a truth spec is DATASET:TARGET:SOURCE",
     )
     assert align(folder / "src.npy", folder / "ref.npy", truth="3dmatch", max_iterations=1).notes == ()
+    other = align(folder / "src.npy", folder / "src.npy", truth="3dmatch", max_iterations=1).notes
+    assert other == ("TARGET is not 3dmatch's own: the errors compare with that pair's truth",)
 
 
 def test_a_result_prints_its_outcome_not_its_history(generated):
