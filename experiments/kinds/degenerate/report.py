@@ -3,7 +3,7 @@
 import pandas as pd
 
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...markdown import table as markdown_table
 from ...report_context import ReportContext
 
@@ -166,8 +166,7 @@ def draw(table: pd.DataFrame) -> plt.Figure:
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("median rotation error (deg)")
     axes[0].legend(fontsize=7)
-    figure.tight_layout()
-    return figure
+    return fit(figure)
 
 
 def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...first_order.verdicts import CHANCE, departing, inside_counts
 from ...markdown import g
 from ...markdown import table as markdown_table
@@ -349,8 +349,7 @@ def draw(table: pd.DataFrame, likelihood: float, confidence: float) -> plt.Figur
         f"Points and directions: {n} Feeder vertices and {m} directions per problem (bars: the "
         f"medians' {confidence:.0%} intervals)"
     )
-    figure.tight_layout()
-    return figure
+    return fit(figure)
 
 
 def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:

@@ -7,7 +7,7 @@ from matplotlib.ticker import NullFormatter
 
 from ... import paper_values
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...markdown import number
 from ...markdown import table as markdown_table
 from ...models import feeder
@@ -521,8 +521,7 @@ def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
     axes[0].set_ylabel("standard deviation")
     axes[0].legend(fontsize=7)
     fig.suptitle("Table 3 regenerated against the first-order prediction, the protocol's limit and the paper")
-    fig.tight_layout()
-    return fig
+    return fit(fig)
 
 
 def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:

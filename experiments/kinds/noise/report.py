@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...first_order.verdicts import CHANCE, departing, inside_counts, within
 from ...markdown import g
 from ...markdown import table as markdown_table
@@ -231,16 +231,15 @@ def draw(errors: pd.DataFrame, paired: pd.DataFrame, reference: str, margin: flo
         axes[2, col].set_xlabel("noise sigma / object size")
     axes[0, 0].set_ylabel("median rotation error (deg)")
     axes[1, 0].set_ylabel("measured / first-order median")
-    axes[2, 0].set_ylabel(f"paired difference / `{reference}` median")
+    axes[2, 0].set_ylabel(f"paired difference / {reference} median")
     axes[0, 0].legend(fontsize=6, title="markers: measured; lines: first order", title_fontsize=6, loc="upper left")
     for ax in axes[1, 1:]:
         ax.sharey(axes[1, 0])
     axes[2, -1].legend(fontsize=6, ncol=2, loc="upper right")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    figure.suptitle(f"Noise sweep: `{reference}` against first order, and every estimator against `{reference}`")
-    figure.tight_layout()
-    return figure
+    figure.suptitle(f"Noise sweep: {reference} against first order, and every estimator against {reference}")
+    return fit(figure)
 
 
 def _measured_and_predicted(ax: plt.Axes, ratio_ax: plt.Axes, rows: pd.DataFrame, colour: str, label: str) -> None:

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...markdown import g
 from ...markdown import table as markdown_table
 from ...report_context import ReportContext
@@ -156,8 +156,7 @@ def draw(table: pd.DataFrame) -> plt.Figure:
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("rotation error against the ground truth (deg)")
     axes[0, -1].legend(fontsize=6)
-    figure.tight_layout()
-    return figure
+    return fit(figure)
 
 
 def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:

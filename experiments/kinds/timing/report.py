@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ...experiment import Experiment
-from ...figures import plt
+from ...figures import fit, plt
 from ...markdown import table as markdown_table
 from ...paper_values import PAPER_SECONDS_PER_SAMPLE, PAPER_TIMING_MACHINE
 from ...report_context import ReportContext
@@ -510,8 +510,7 @@ def draw(table: pd.DataFrame) -> plt.Figure:
     )
     linear.grid(True, alpha=0.3)
     linear.legend(fontsize=6)
-    figure.tight_layout()
-    return figure
+    return fit(figure)
 
 
 def figure(ctx: ReportContext, experiment: Experiment) -> plt.Figure:
