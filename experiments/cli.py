@@ -106,9 +106,9 @@ def _run(args: argparse.Namespace) -> int:
     try:
         with _executor(args) as executor:
             written = runner.run(experiment, args.out, args.data_dir, executor, args.resume, counts)
-    except MissingDataError as error:
-        print(f"rigidbench: skipped {experiment.name}: {error}", file=sys.stderr)
-        return 1
+    except MissingDataError as error:  # absent data is a lab's situation, not a failure: say so and go on
+        _warn_skipped(f"{experiment.name}: {error}")
+        return 0
     except runner.CellsFailedError as error:
         return _cells_failed(error)
     for path in written:
@@ -146,8 +146,13 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     _print_counts(counts)
     for message in skipped:
-        print(f"rigidbench: skipped {message}", file=sys.stderr)
+        _warn_skipped(message)
     return 0
+
+
+def _warn_skipped(message: str) -> None:
+    """One line on stderr per experiment whose data is absent (`message` names it and what is missing)."""
+    print(f"rigidbench: warning: skipped {message}", file=sys.stderr)
 
 
 def _diff(args: argparse.Namespace) -> int:
