@@ -458,7 +458,9 @@ def draw(table: pd.DataFrame) -> plt.Figure:
     """Left: log-log solution time against samples (single calls, batched per problem, the paper's 1 ms/sample).
     Right: single calls over the paper's range on linear axes with their 95% intervals, for the estimators within
     `LINEAR_PANEL_SPREAD` of the fastest (on one linear axis with slower ones their slope would not show)."""
-    figure, (axes, linear) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1.4, 1]})
+    figure, (axes, linear) = plt.subplots(
+        1, 2, figsize=(11, 5.6), gridspec_kw={"width_ratios": [1.4, 1]}, layout="constrained"
+    )
     in_range = table[table["n_samples"] <= PAPER_MAX_SAMPLES]
     slowest = in_range.groupby("estimator").median_s.max()
     shown = slowest[slowest <= LINEAR_PANEL_SPREAD * slowest.min()].index
@@ -501,7 +503,8 @@ def draw(table: pd.DataFrame) -> plt.Figure:
         title="Fig. 4 regenerated: solution time against the number of samples",
     )
     axes.grid(True, which="major", alpha=0.3)
-    axes.legend(fontsize=6, ncol=2, loc="upper left")
+    # Two entries per estimator: below both panels, where they do not cover the curves or the other panel.
+    figure.legend(*axes.get_legend_handles_labels(), fontsize=6, ncol=4, loc="outside lower center")
     linear.set(
         xlabel="samples",
         ylabel="one call (us)",
