@@ -13,10 +13,13 @@ NEEDS_DATA = ["icp_bunny", "icp_lidar", "icp_3dmatch"]
 def test_run_without_its_data_warns_once_and_exits_0(name, tmp_path, capsys):
     empty = tmp_path / "data"
     empty.mkdir()
-    code = main(["run", str(CONFIG_DIR / f"{name}.toml"), "--data-dir", str(empty), "--out", str(tmp_path / "out")])
+    out = tmp_path / "out"
+    code = main(
+        ["run", str(CONFIG_DIR / f"{name}.toml"), "--estimators", "dq", "--data-dir", str(empty), "--out", str(out)]
+    )
     err = capsys.readouterr().err
     assert code == 0, err
     warnings = [line for line in err.splitlines() if line.startswith("rigidbench: warning: skipped")]
     assert len(warnings) == 1, err
     assert name in warnings[0] and str(empty) in warnings[0]  # which experiment, and where the data was looked for
-    assert not list((tmp_path / "out").glob("*.csv"))  # nothing is written for it
+    assert not out.exists()  # nothing is written for it

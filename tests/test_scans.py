@@ -108,7 +108,7 @@ def test_missing_data_says_what_and_where(tmp_path):
 
 def test_run_with_missing_data_is_skipped_with_a_message(tmp_path, capsys):
     config = os.path.join(os.path.dirname(__file__), "..", "experiments", "configs", "icp_bunny.toml")
-    assert main(["run", config, "--out", str(tmp_path / "out"), "--data-dir", str(tmp_path)]) == 1
+    assert main(["run", config, "--out", str(tmp_path / "out"), "--data-dir", str(tmp_path)]) == 0  # a warning
     err = capsys.readouterr().err
     assert "skipped icp_bunny" in err and "stanford_bunny" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
