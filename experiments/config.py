@@ -7,6 +7,8 @@ and its hash identifies the result's provenance.
 """
 
 import dataclasses
+import difflib
+import importlib
 import math
 import tomllib
 import types
@@ -34,17 +36,33 @@ __all__ = [
 
 
 class ConfigError(ValueError):
-    """A config file is malformed; the message names the file, the key and what was expected."""
+    """A config file is malformed; the message names the file, the key (when it is about one) and what was
+    expected, with the closest of `choices` to a misspelt name."""
 
-    def __init__(self, file: Path | str, key: str, expected: str, got: Any = dataclasses.MISSING):
-        got_text = "" if got is dataclasses.MISSING else f", got {got!r}"
-        super().__init__(f"{file}: [{key}] expected {expected}{got_text}")
+    def __init__(
+        self,
+        file: Path | str,
+        key: str,
+        expected: str,
+        got: Any = dataclasses.MISSING,
+        choices: typing.Iterable[Any] = (),
+    ):
+        got_text = "" if got is dataclasses.MISSING else f", got {got!r}{_did_you_mean(got, choices)}"
+        where = f"[{key}] " if key else ""
+        super().__init__(f"{file}: {where}expected {expected}{got_text}")
 
     @classmethod
     def unknown_key(cls, file: Path | str, key: str, known: list[str]) -> "ConfigError":
         error = cls(file, key, "")
-        error.args = (f"{file}: [{key}] is not a known key; known keys here: {', '.join(known)}",)
+        hint = _did_you_mean(key.rpartition(".")[2], known)
+        error.args = (f"{file}: [{key}] is not a known key{hint}; known keys here: {', '.join(known)}",)
         return error
+
+
+def _did_you_mean(got: Any, choices: typing.Iterable[Any]) -> str:
+    names = [c for c in choices if isinstance(c, str)]
+    close = difflib.get_close_matches(got, names, n=1) if isinstance(got, str) else []
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 _COMMON = [f.name for f in dataclasses.fields(Experiment) if f.name != "settings"]
@@ -55,8 +73,9 @@ def build_experiment(data: dict[str, Any], file: Path | str) -> Experiment:
     if "kind" not in data:
         raise ConfigError(file, "kind", f"a value (one of {', '.join(map(repr, KINDS))}); the key is required")
     if data["kind"] not in KINDS:
-        raise ConfigError(file, "kind", "one of " + ", ".join(map(repr, KINDS)), data["kind"])
-    data = _estimators_expanded(data, file)
+        raise ConfigError(file, "kind", "one of " + ", ".join(map(repr, KINDS)), data["kind"], KINDS)
+    upgraded = getattr(_kind_package(data["kind"]), "upgraded", None)  # reads records of older configs
+    data = _estimators_expanded(upgraded(data) if upgraded else data, file)
     settings_type = KINDS[data["kind"]].settings
     own = {f.name for f in dataclasses.fields(settings_type)}
     for key in data:
@@ -66,6 +85,21 @@ def build_experiment(data: dict[str, Any], file: Path | str) -> Experiment:
     experiment = build(Experiment, {k: v for k, v in data.items() if k in _COMMON} | {"settings": settings}, file)
     _refuse(experiment, KINDS[experiment.kind].problems_of(experiment), file)
     return experiment
+
+
+def _kind_package(kind: str) -> types.ModuleType:
+    """A kind's package, which may define `RETIRED` (config keys it no longer has: key -> what to write instead)
+    and `upgraded(table)` (a provenance record's config of an older version, in today's keys)."""
+    return importlib.import_module(KINDS[kind].package)
+
+
+def _refuse_retired(data: dict[str, Any], file: Path) -> None:
+    retired = getattr(_kind_package(data["kind"]), "RETIRED", {}) if data.get("kind") in KINDS else {}
+    for key, instead in retired.items():
+        section, _, name = key.rpartition(".")
+        table = data.get(section, {}) if section else data
+        if isinstance(table, dict) and name in table:
+            raise ConfigError(file, key, "no such key any more: " + instead)
 
 
 BUNDLED = "bundled"
@@ -118,7 +152,7 @@ def _coerce(hint: Any, value: Any, key: str, file: Path) -> Any:
     if origin is Literal:
         if value in args:
             return value
-        raise fail
+        raise ConfigError(file, key, _describe(hint), value, args)
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
             raise fail
@@ -183,9 +217,13 @@ def load(path: Path | str, overrides: dict[str, Any] | None = None) -> Experimen
         raise ConfigError(path, "", f"a readable config file ({error})") from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(path, "", f"valid TOML ({error})") from None
-    experiment = build_experiment(_merged(data, overrides or {}), path)
+    data = {"name": path.stem} | _merged(data, overrides or {})  # the name defaults to the file's
+    _refuse_retired(data, path)
+    experiment = build_experiment(data, path)
     if experiment.name != path.stem:
-        raise ConfigError(path, "name", f"the file's own name {path.stem!r}", experiment.name)
+        raise ConfigError(
+            path, "name", f"the file's own name {path.stem!r} (or no name: it defaults to that)", experiment.name
+        )
     return experiment
 
 

@@ -156,7 +156,10 @@ class Experiment:
     def as_dict(self) -> dict[str, Any]:
         """The effective config as a flat table, as in the TOML file: `build_experiment` reads it back."""
         common = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "settings"}
-        return dataclasses.asdict(_Flat(**common)) | dataclasses.asdict(self.settings)  # type: ignore[arg-type]
+        # A section the experiment does not read is None in its settings (a registration on scans has no motion):
+        # the effective config leaves it out.
+        own = {k: v for k, v in dataclasses.asdict(self.settings).items() if v is not None}
+        return dataclasses.asdict(_Flat(**common)) | own  # type: ignore[arg-type]
 
     @property
     def digest(self) -> str:

@@ -9,6 +9,9 @@ from .. import Kind
 OWN_KISS_ICP = "kiss-icp (own registration)"
 """The estimator column of kiss-icp's own registration, run as a peer beside the front-ends."""
 
+OWN_KISS_ICP_VARIANT = "kiss-icp-own"
+"""The front-end name a config lists for kiss-icp's own registration (`VARIANTS`)."""
+
 
 @dataclass(frozen=True)
 class Variant:
@@ -20,6 +23,13 @@ class Variant:
     seeded: bool = True  # it draws random numbers (sampling, RANSAC), so it takes the experiment's seed
     gated: bool = True  # it takes the study's initial pair gate
     global_start: bool = False  # it starts from the identity through global registration, with the feature voxel
+    # A peer's own registration instead of each estimator inside the front-end: the estimator column of its rows,
+    # whose front-end column is `frontend`, the front-end it is the peer of.
+    own_registration: str = ""
+
+    def row_frontend(self, name: str) -> str:
+        """The front-end column of the rows of this variant, which a config lists as `name`."""
+        return self.frontend if self.own_registration else name
 
 
 VARIANTS = {
@@ -28,6 +38,7 @@ VARIANTS = {
     "open3d": Variant("open3d"),
     "open3d+global": Variant("open3d", (("global_registration", True),), global_start=True),
     "kiss-icp": Variant("kiss-icp", seeded=False, gated=False),  # kiss-icp draws no random numbers
+    OWN_KISS_ICP_VARIANT: Variant("kiss-icp", seeded=False, gated=False, own_registration=OWN_KISS_ICP),
 }
 """Every front-end variant a config may name: the one table the config check, the run and the report read."""
 
@@ -39,9 +50,8 @@ class RegistrationStudy:
     dataset: Literal["stanford-bunny", "small-gicp", "3dmatch-demo", "synthetic"] = "synthetic"
     pairs: list[str] = field(default_factory=list)  # bunny pairs as "target<-source"
     frontends: list[Literal[tuple(VARIANTS)]] = field(  # type: ignore[valid-type]  # the table's names
-        default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp"]
+        default_factory=lambda: ["kdtree", "kdtree+normals", "open3d", "kiss-icp", OWN_KISS_ICP_VARIANT]
     )
-    kiss_icp_own: bool = True  # also kiss-icp's own registration, as a peer
     start: Literal["perturbed", "identity"] = "perturbed"
     perturbation_deg: float = 10.0  # about a random axis through the source centroid
     perturbation: float = 0.01  # translation in a random direction, in the data's units
@@ -59,6 +69,8 @@ class RegistrationStudy:
         out = []
         if self.dataset == "stanford-bunny" and not self.pairs:
             out.append(("pairs", "at least one bunny pair such as 'bun000<-bun045'"))
+        if not self.frontends or len(set(self.frontends)) < len(self.frontends):
+            out.append(("frontends", "at least one front-end, each once"))
         if any("<-" not in pair for pair in self.pairs):
             out.append(("pairs", "pairs written 'target<-source'"))
         if self.max_iterations < 1 or self.success_rotation_deg <= 0 or self.success_translation <= 0:
@@ -70,9 +82,45 @@ class RegistrationStudy:
 class Settings:
     """The config keys of a registration experiment beside the common ones."""
 
-    motion: Motion = field(default_factory=Motion)  # of the synthetic pair
-    noise: Noise = field(default_factory=Noise)  # on the synthetic target
+    # Only the synthetic pair has a motion and noise (on its target): for the scan datasets they are None, so their
+    # effective config holds no section the experiment does not read.
+    motion: Motion | None = None
+    noise: Noise | None = None
     registration: RegistrationStudy = RegistrationStudy()
+
+    def __post_init__(self) -> None:
+        if self.registration.dataset == "synthetic":  # the defaults, filled in as for any other section
+            object.__setattr__(self, "motion", self.motion or Motion())
+            object.__setattr__(self, "noise", self.noise or Noise())
+
+    def problems(self) -> list[tuple[str, str]]:
+        given = [name for name in ("motion", "noise") if getattr(self, name) is not None]
+        if self.registration.dataset != "synthetic" and given:
+            return [(given[0], f"no [{given[0]}] section: only the synthetic dataset reads one")]
+        return []
+
+
+RETIRED = {
+    "registration.kiss_icp_own": f"kiss-icp's own registration is a front-end name now: list {OWN_KISS_ICP_VARIANT!r} "
+    "in [registration] frontends (or leave it out) and remove kiss_icp_own",
+}
+"""Keys a config no longer has, with what to write instead (`config.load` says so)."""
+
+
+def upgraded(data: dict) -> dict:
+    """A registration config as recorded in provenance before `RETIRED`: `kiss_icp_own` becomes the front-end
+    name, and a scan dataset's unread motion and noise are dropped, so that older result sets still report."""
+    study = dict(data.get("registration", {}))
+    own = study.pop("kiss_icp_own", None)
+    if own and OWN_KISS_ICP_VARIANT not in study.get("frontends", [OWN_KISS_ICP_VARIANT]):
+        study["frontends"] = [*study["frontends"], OWN_KISS_ICP_VARIANT]
+    if own is False and "frontends" not in study:
+        study["frontends"] = [v for v in RegistrationStudy().frontends if v != OWN_KISS_ICP_VARIANT]
+    upgraded = {**data, "registration": study} if "registration" in data else dict(data)
+    if own is not None and study.get("dataset", RegistrationStudy.dataset) != "synthetic":
+        upgraded.pop("motion", None)
+        upgraded.pop("noise", None)
+    return upgraded
 
 
 KIND = Kind(

@@ -9,7 +9,7 @@ from ...markdown import g
 from ...markdown import table as markdown_table
 from ...report_context import ReportContext
 from ...stats import SAME_TO_ROUNDING_DEG
-from . import OWN_KISS_ICP
+from . import OWN_KISS_ICP, VARIANTS
 
 TITLES = {
     "synthetic": "synthetic partial views of the Feeder",
@@ -40,7 +40,7 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
         "",
     ]
     cells = []
-    for variant in study.frontends + (["kiss-icp"] if study.kiss_icp_own else []):
+    for variant in dict.fromkeys(VARIANTS[v].row_frontend(v) for v in study.frontends):
         part = runs[runs.frontend == variant]
         row = {"front-end": variant}
         for estimator, group in part.groupby("estimator", sort=True):
@@ -48,11 +48,12 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
             summary = f"{int(group.success.sum())}/{len(group)}, {g(group.rotation_error_deg.median())}"
             row[f"`{estimator}`"] = summary + (f", {failed} failed" if failed else "")
         cells.append(row)
-    table = pd.DataFrame(cells).drop_duplicates(subset="front-end").fillna("-")
+    table = pd.DataFrame(cells).fillna("-")
     lines += [markdown_table(table), ""]
     if runs.pair.nunique() > 1:
         lines += ["Each pair, with `dq` (the other estimators using the same pairs agree to the spread below):", ""]
-        lines += [_per_pair(runs, study.frontends), ""]
+        inside = [v for v in study.frontends if not VARIANTS[v].own_registration]  # the ones `dq` runs in
+        lines += [_per_pair(runs, inside), ""]
     lines += [*_registration_findings(runs, study), ""]
     return "\n".join(lines)
 

@@ -15,7 +15,7 @@ from ... import datasets, frontends, scenes
 from ...datasets import ScanPair
 from ...experiment import Experiment
 from ...frontends.kiss import kiss_icp_own
-from . import OWN_KISS_ICP, VARIANTS
+from . import VARIANTS
 
 
 def synthetic_pair(experiment: Experiment) -> ScanPair:
@@ -89,11 +89,14 @@ def _pairs(experiment: Experiment, data_dir) -> list[ScanPair]:
 
 
 def cells(experiment: Experiment, names: list[str]) -> list[tuple]:
-    """One cell per pair, front-end and estimator, then kiss-icp's own registration per pair."""
+    """One cell per pair, front-end and estimator, then one per own registration (kiss-icp's) and pair: the listed
+    front-ends only."""
     study = experiment.settings.registration
     count = len(study.pairs) if study.dataset == "stanford-bunny" else 1
-    keys = [(i, variant, name) for i in range(count) for variant in study.frontends for name in names]
-    return keys + ([(i, "kiss-icp", OWN_KISS_ICP) for i in range(count)] if study.kiss_icp_own else [])
+    inside = [v for v in study.frontends if not VARIANTS[v].own_registration]
+    own = [v for v in study.frontends if VARIANTS[v].own_registration]
+    keys = [(i, variant, name) for i in range(count) for variant in inside for name in names]
+    return keys + [(i, variant, VARIANTS[variant].own_registration) for variant in own for i in range(count)]
 
 
 def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None) -> dict[str, list[dict]]:
@@ -104,10 +107,10 @@ def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir=None
     rows, history = [], []
     pair = pairs[i]
     start = perturbed_start(experiment, pair, i)
-    row = {"pair": pair.name, "frontend": variant, "estimator": name}
+    row = {"pair": pair.name, "frontend": VARIANTS[variant].row_frontend(variant), "estimator": name}
     began = time.perf_counter()
     try:
-        if name == OWN_KISS_ICP:
+        if VARIANTS[variant].own_registration:  # kiss-icp's, the one peer that registers on its own
             options = {"voxel": study.voxel} if study.voxel else {}
             T, result = kiss_icp_own(pair.source, pair.target, start, **options), None
         else:
