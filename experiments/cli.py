@@ -314,19 +314,64 @@ def parser() -> argparse.ArgumentParser:
         help="exit 2 when either side was made from uncommitted changes to files its run read (CI uses this)",
     )
     diff.set_defaults(run=_diff)
-    evaluate = commands.add_parser("evaluate", help="an estimator through the kit and the experiments, with a card")
-    evaluate.add_argument("name", metavar="NAME", help="a registered estimator (a plugin, say)")
-    evaluate.add_argument("--against", type=_names, default=None, help="default: evaluate.AGAINST (dq, arun-svd)")
-    evaluate.add_argument(
-        "--experiments", type=_names, default=None, help="configs to run (default: evaluate.CONFIGS, no data needed)"
+    from .evaluate import AGAINST, CONFIGS
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="an estimator through the kit and the experiments, with a card",
+        description="Run the conformance kit on NAME, then the experiments with NAME beside the comparison "
+        "estimators, into --out (the committed results are read, never written), and write a report card into "
+        "OUT/paper/report.md.",
     )
-    evaluate.add_argument("--out", type=Path, default=Path("rigidbench-evaluation"), help="default: %(default)s")
+    evaluate.add_argument("name", metavar="NAME", help="a registered estimator (a plugin, say)")
+    evaluate.add_argument(
+        "--against",
+        type=_names,
+        default=None,
+        metavar="NAMES",
+        help=f"comma-separated estimators to run beside NAME and check against the committed results "
+        f"(default: {','.join(AGAINST)})",
+    )
+    evaluate.add_argument(
+        "--experiments",
+        type=_names,
+        default=None,
+        metavar="CONFIGS",
+        help=f"comma-separated config names in experiments/configs/ (default: {','.join(CONFIGS)}: every "
+        "accuracy study that needs no data files and no timing)",
+    )
+    evaluate.add_argument(
+        "--out",
+        type=Path,
+        default=Path("rigidbench-evaluation"),
+        help="folder for the fresh result sets and the card (default: ./%(default)s)",
+    )
     evaluate.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     evaluate.set_defaults(run=_evaluate)
-    report = commands.add_parser("report", help="write the report and its figures from a results folder (no runs)")
-    report.add_argument("--results", type=Path, default=RESULTS_DIR, help="results folder (default: results/)")
-    report.add_argument("--out", type=Path, default=PAPER_DIR / "report.md", help="default: paper/report.md")
-    report.add_argument("--configs", type=Path, default=CONFIG_DIR, help="configs whose missing results to list")
+    report = commands.add_parser(
+        "report",
+        help="write the report and its figures from a results folder (no runs)",
+        description="Write the report and its figures from the result sets a results folder holds (no experiment "
+        "runs); one line names the configs in --configs that have no results there.",
+    )
+    report.add_argument(
+        "--results",
+        type=Path,
+        default=RESULTS_DIR,
+        help="folder of result sets, as `rigidbench run --out` writes them (default: %(default)s)",
+    )
+    report.add_argument(
+        "--out",
+        type=Path,
+        default=PAPER_DIR / "report.md",
+        help="the report file; its figures go beside it (default: %(default)s)",
+    )
+    report.add_argument(
+        "--configs",
+        type=Path,
+        default=CONFIG_DIR,
+        help="folder of configs whose missing results the report names (default: %(default)s)",
+    )
     report.set_defaults(run=_report)
 
     bench_report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")

@@ -6,22 +6,19 @@ own draws: cells are seeded by the config and their key, not by which estimators
 regenerate the committed values, which the card checks within the committed tolerances before it compares.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from rigidbench import estimators
 from rigidbench.estimators.checks import CheckResult, run_checks
 
-from .atomic import check_writable_folder
-from .config import load
-from .datasets import MissingDataError
-from .diff import UncomparableError, diff_table
-from .experiment import Experiment
-from .markdown import table as markdown_table
 from .paths import CONFIG_DIR, RESULTS_DIR
-from .runner import run
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
 
 AGAINST = ("dq", "arun-svd")
 """The estimators an evaluation runs beside the one evaluated by default: the paper's and the reference SVD."""
@@ -51,7 +48,12 @@ def evaluate(
 ) -> Evaluation:
     """Run the kit on `name`, then each config with `name` and `against`, into `out_dir`; write the card into
     `out_dir/paper/report.md`."""
+    # Imported here, where an evaluation runs, so that the command line reads the defaults above without them.
+    from .atomic import check_writable_folder
+    from .config import load
+    from .datasets import MissingDataError
     from .report import write_report
+    from .runner import run
 
     estimator = estimators.get(name)  # an unknown name lists the registered ones
     check_writable_folder(out_dir / "paper", what="the report card's folder")  # before any experiment runs
@@ -74,6 +76,8 @@ def evaluate(
 
 def _against_committed(experiment: Experiment, fresh: Path, committed: Path, names: set[str]) -> str:
     """Whether the comparison estimators' fresh rows are the committed ones, within the committed tolerances."""
+    from .diff import UncomparableError, diff_table
+
     drifts = []
     try:
         for output in experiment.outputs.values():
@@ -86,6 +90,10 @@ def _against_committed(experiment: Experiment, fresh: Path, committed: Path, nam
 
 
 def _card_head(evaluation: Evaluation) -> list[str]:
+    import pandas as pd
+
+    from .markdown import table as markdown_table
+
     e = evaluation.estimator
     passed = sum(r.passed for r in evaluation.checks)
     failing = [r for r in evaluation.checks if not r.passed and r.run]

@@ -2,8 +2,8 @@
 
 `rigidbench report` (and `reproduce`, after running everything) reads the provenance of every result set in the
 results folder, rebuilds each experiment's effective config from it and asks the experiment's kind for its figure
-and its section (`kinds.Kind.report_module`). No experiment runs here and no number is typed by hand; configs in
-the configs folder without results are listed as missing.
+and its section (`kinds.Kind.report_module`). No experiment runs here and no number is typed by hand; the report
+holds the experiments the folder has, and one line names the configs in the configs folder that it leaves out.
 """
 
 from pathlib import Path
@@ -22,6 +22,7 @@ from .paths import CONFIG_DIR
 from .report_context import ReportContext
 
 REPORT = "report.md"
+BENCHMARKS = "benchmarks.json"
 
 
 def experiments_in(results_dir: Path) -> list[Experiment]:
@@ -58,9 +59,9 @@ def feeder_section(ctx: ReportContext) -> str:
 def benchmarks_section(ctx: ReportContext) -> str:
     from . import benchmarks
 
-    path = ctx.results_dir / "benchmarks.json"
-    if not path.is_file():
-        return "## Speed against peers\n\n_No benchmark results in the results folder: run `make bench`._\n"
+    path = ctx.results_dir / BENCHMARKS
+    if not path.is_file():  # the report's left-out line says so
+        return ""
     frame, _ = benchmarks.load(path)
     table, met, checked = benchmarks.targets_table(frame)
     scale = benchmarks.scale_summary(path)  # absent from benchmark runs made before the scale benchmark
@@ -84,7 +85,7 @@ def which_estimator_section(ctx: ReportContext, experiments: list[Experiment]) -
     """One table from every experiment's own summary rows (and the benchmarks), each with its evidence."""
     from . import benchmarks
 
-    rows = benchmarks.summary_rows(ctx.results_dir / "benchmarks.json")
+    rows = benchmarks.summary_rows(ctx.results_dir / BENCHMARKS)
     for experiment in experiments:
         rows += KINDS[experiment.kind].report_module().summary(ctx, experiment)
     if not rows:
@@ -175,26 +176,27 @@ ENVIRONMENT_FACTS = (
 )
 
 
-def _missing(config_dir: Path, present: list[Experiment]) -> str:
+def left_out(config_dir: Path, present: list[Experiment]) -> list[str]:
+    """The configs in `config_dir` without a result set among `present`, by name (none when the folder holds no
+    readable configs)."""
     try:
         configs = all_configs(config_dir)
     except ConfigError:
-        return ""
+        return []
     names = {e.name for e in present}
-    absent = [c.name for c in configs if c.name not in names]
+    return [c.name for c in configs if c.name not in names]
+
+
+def _left_out_line(ctx: ReportContext, config_dir: Path, present: list[Experiment]) -> str:
+    """One line naming what the report leaves out for want of results: configs, and the benchmarks."""
+    absent = [f"`{name}`" for name in left_out(config_dir, present)]
+    if not (ctx.results_dir / BENCHMARKS).is_file():
+        absent.append("the speed benchmarks (`make bench`)")
     if not absent:
         return ""
-    return "\n".join(
-        [
-            "## Missing results",
-            "",
-            *(
-                f"- _No results for `{name}` in the results folder: run `rigidbench run "
-                f"experiments/configs/{name}.toml` (its data may be missing)._"
-                for name in absent
-            ),
-            "",
-        ]
+    return (
+        f"_Left out, with no results in the results folder: {', '.join(absent)}. A config's results come from "
+        "`rigidbench run experiments/configs/NAME.toml` (its data may be missing)._\n"
     )
 
 
@@ -215,11 +217,12 @@ def render(
     config_dir: Path | None = CONFIG_DIR,
     head: list[str] = REPORT_HEAD,
 ) -> str:
-    """The report: `head`, then a section per experiment and the summaries (configs without results are listed
-    unless `config_dir` is None)."""
+    """The report: `head`, then a section per experiment and the summaries (one line names the configs without
+    results unless `config_dir` is None)."""
     sections = [feeder_section(ctx)]
     sections += [KINDS[e.kind].report_module().section(ctx, e) for e in experiments]
-    sections += [_missing(config_dir, experiments) if config_dir else "", which_estimator_section(ctx, experiments)]
+    sections += [_left_out_line(ctx, config_dir, experiments) if config_dir else ""]
+    sections += [which_estimator_section(ctx, experiments)]
     sections += [benchmarks_section(ctx), environment_section(ctx, experiments)]
     return "\n".join(head) + "\n" + "\n".join(s for s in sections if s)
 

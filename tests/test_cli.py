@@ -2,6 +2,7 @@
 
 import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from copies import install_example_plugin
 
 from rigidbench.estimators.registry import builtin_names
 from rigidbench.experiments.cli import UnknownEstimatorError, main
+from rigidbench.experiments.paths import CONFIG_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILT_INS = builtin_names()
@@ -275,3 +277,33 @@ def test_workers_must_be_a_positive_count(capsys):
     with pytest.raises(SystemExit) as exited:
         main(["run", str(TABLE3), "--workers", "0"])
     assert exited.value.code == 2 and "at least 1" in capsys.readouterr().err
+
+
+def test_evaluate_help_shows_the_default_estimators_and_configs(capsys):
+    from rigidbench.experiments.evaluate import AGAINST, CONFIGS
+
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    shown = "".join(capsys.readouterr().out.split())  # argparse wraps the help, also at hyphens
+    assert f"(default:{','.join(AGAINST)})" in shown and f"(default:{','.join(CONFIGS)}:" in shown
+    assert "evaluate.AGAINST" not in shown and "evaluate.CONFIGS" not in shown
+
+
+def test_a_card_without_the_separate_solve_says_nothing_about_it(tmp_path):
+    # Against dq alone, faugeras-hebert does not run: no sentence, column or summary about it, no empty counts.
+    from rigidbench.experiments.evaluate import evaluate
+
+    configs = tmp_path / "configs"
+    configs.mkdir()
+    text = (CONFIG_DIR / "mixed.toml").read_text()
+    text = text.replace("sizes = [3, 5, 10]", "sizes = [3]").replace("trials = 200", "trials = 20")
+    text = text.replace("direction_counts = [3, 6, 12]", "direction_counts = [3]")
+    text = re.sub(r"(?m)^direction_weights = .*$", "direction_weights = [1.0, 10000.0]", text)
+    text = text.replace("prediction_draws = 40000", "prediction_draws = 400")
+    (configs / "mixed.toml").write_text(text)
+    out = tmp_path / "evaluation"
+    evaluate("arun-svd", out, against=("dq",), configs=("mixed",), config_dir=configs, committed=tmp_path / "none")
+    card = (out / "paper" / "report.md").read_text()
+    assert "## Points and directions" in card and "- **Directions" in card  # the section, with dq's verdicts
+    assert "faugeras-hebert" not in card.lower() and "separate solve" not in card
+    assert "0 of 0" not in card and not re.search(r"\bnan\b", card, re.IGNORECASE)

@@ -80,7 +80,6 @@ identifiers = ["n_points"]
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [3.0, 4.0]"), "motion.axis", "a list of 3"),
         (lambda t: t.replace("axis = [3.0, 4.0, 6.0]", "axis = [0, 0, 0]"), "motion.axis", "non-zero"),
         (lambda t: t.replace('name = "table3"', 'name = "other"'), "name", "the file's own name"),
-        (lambda t: t.replace('name = "table3"\n', ""), "name", "the key is required"),
         (lambda t: t.replace("schema_version = 1", "schema_version = 2"), "schema_version", "schema version 1"),
         (lambda t: _estimators(t, "3"), "estimators", "a list of a string"),
         (lambda t: t.replace("[outputs.agreement]", "[outputs.extra]"), "outputs", "[outputs.sd], [outputs.agreement]"),
@@ -165,8 +164,64 @@ def test_rejections_name_file_key_and_expectation(tmp_path, edit, key, expected)
 def test_invalid_toml_and_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="valid TOML"):
         load(_write(tmp_path, "name = "))
-    with pytest.raises(ConfigError, match="an existing config file"):
+    with pytest.raises(ConfigError) as raised:
         load(tmp_path / "absent.toml")
+    # About the file, not a key: no key path in brackets.
+    assert str(raised.value) == f"{tmp_path / 'absent.toml'}: expected an existing config file"
+
+
+def test_the_name_defaults_to_the_file_stem(tmp_path):
+    experiment = load(_write(tmp_path, TABLE3.replace('name = "table3"\n', ""), name="table3"))
+    assert experiment.name == "table3"
+    assert experiment.digest == load(CONFIG_DIR / "table3.toml").digest  # as if it were written
+
+
+ICP_BUNNY = (CONFIG_DIR / "icp_bunny.toml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "suggested"),
+    [
+        (TABLE3.replace('kind = "monte-carlo"', 'kind = "monte-carl"'), "kind", "monte-carlo"),
+        (TABLE3.replace("[trials]", "[trails]"), "trails", "trials"),
+        (TABLE3.replace("sigma = 0.5", "sigmaa = 0.5"), "noise.sigmaa", "sigma"),
+        (TABLE3.replace('model = "feeder"', 'model = "feedr"'), "scene.model", "feeder"),
+        (ICP_BUNNY.replace('"kdtree+normals"', '"kdtree+normal"'), "registration.frontends[1]", "kdtree+normals"),
+        (ICP_BUNNY.replace('"kiss-icp-own"', '"kiss-icp-owns"'), "registration.frontends[4]", "kiss-icp-own"),
+        (ICP_BUNNY.replace("max_iterations =", "max_iteration ="), "registration.max_iteration", "max_iterations"),
+    ],
+)
+def test_a_misspelt_name_gets_the_closest_known_one(tmp_path, text, key, suggested):
+    name = "icp_bunny" if "registration" in text else "table3"
+    with pytest.raises(ConfigError) as raised:
+        load(_write(tmp_path, text, name=name))
+    message = str(raised.value)
+    assert f"[{key}]" in message and f"(did you mean {suggested!r}?)" in message, message
+
+
+def test_no_suggestion_for_a_name_like_none_of_the_known_ones(tmp_path):
+    with pytest.raises(ConfigError) as raised:
+        load(_write(tmp_path, TABLE3.replace('kind = "monte-carlo"', 'kind = "zzz"')))
+    assert "did you mean" not in str(raised.value)
+
+
+def test_kiss_icp_own_says_to_list_the_front_end_instead(tmp_path):
+    text = ICP_BUNNY.replace('"kiss-icp-own"]', "]").replace(
+        "[registration]\n", "[registration]\nkiss_icp_own = true\n"
+    )
+    with pytest.raises(ConfigError) as raised:
+        load(_write(tmp_path, text, name="icp_bunny"))
+    message = str(raised.value)
+    assert "[registration.kiss_icp_own]" in message and "list 'kiss-icp-own' in [registration] frontends" in message
+
+
+def test_a_scan_dataset_reads_no_motion_or_noise(tmp_path):
+    bunny = load(CONFIG_DIR / "icp_bunny.toml")
+    assert bunny.settings.motion is None and "motion" not in bunny.as_dict() and "noise" not in bunny.as_dict()
+    with pytest.raises(ConfigError, match=r"\[motion\] expected no \[motion\] section: only the synthetic dataset"):
+        load(_write(tmp_path, ICP_BUNNY + "\n[motion]\nangle_deg = 10.0\n", name="icp_bunny"))
+    synthetic = load(CONFIG_DIR / "icp_synthetic.toml")
+    assert synthetic.settings.motion.angle_deg == 36.0 and synthetic.as_dict()["noise"]["sigma"] == 0.5
 
 
 def test_unknown_estimator_is_a_config_error(tmp_path):

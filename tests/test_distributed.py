@@ -41,7 +41,6 @@ ICP_SMALL = {
     "estimators": ["dq", "arun-svd"],
     "registration": {
         "frontends": ["kdtree", "kdtree+normals", "open3d", "kiss-icp"],
-        "kiss_icp_own": False,
         "synthetic_points": 4000,
     },
 }
@@ -410,7 +409,7 @@ def test_missing_data_skips_the_experiment_rather_than_failing_its_cells(where, 
     # MissingDataError, not a CellsFailedError listing every cell: the command line says "skipped", `reproduce` goes on.
     one_cell = {
         "estimators": ["dq"],
-        "registration": {"pairs": ["bun000<-bun045"], "frontends": ["kdtree"], "kiss_icp_own": False},
+        "registration": {"pairs": ["bun000<-bun045"], "frontends": ["kdtree"]},
     }
     experiment = config.load(CONFIG_DIR / "icp_bunny.toml", overrides=one_cell)
     if where == "scheduler":

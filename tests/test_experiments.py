@@ -345,13 +345,15 @@ def test_report_shows_published_and_regenerated_values(reproduced):
     assert "mean of" not in report.lower() or "averaged over" in report
 
 
-def test_report_says_when_results_are_missing(tmp_path):
+def test_report_says_in_one_line_which_results_are_missing(tmp_path):
     from rigidbench.experiments.report import write_report
 
     write_report(tmp_path, tmp_path / "paper")
     text = (tmp_path / "paper" / "report.md").read_text()
+    (line,) = [line for line in text.splitlines() if "Left out" in line]
     for name in ("table3", "fig4", "noise", "degenerate", "mixed", "icp_bunny"):
-        assert f"No results for `{name}`" in text
+        assert f"`{name}`" in line
+    assert "speed benchmarks" in line and "## Speed against peers" not in text
 
 
 def test_the_report_is_rebuilt_from_the_result_files_alone(reproduced, tmp_path):

@@ -51,13 +51,16 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
         "",
         markdown_table(_table(errors, at)),
         "",
-        f"- {_gain_verdict(paired, at, alpha)}",
-        f"- {_joint_verdict(paired, at, alpha)} {_small_weight_verdict(paired, smallest)}",
-        f"- {_same_cost_verdict(paired)}",
-        f"- {_refusal_verdict(errors, paired)}",
-        f"- {_first_order_verdict(errors, study.confidence, likelihood)}",
-        "",
     ]
+    verdicts = [
+        _gain_verdict(paired, at, alpha),
+        f"{_joint_verdict(paired, at, alpha)} {_small_weight_verdict(paired, smallest)}".strip(),
+        _same_cost_verdict(paired),
+        _refusal_verdict(errors, paired),
+        _first_order_verdict(errors, study.confidence, likelihood),
+    ]
+    lines += [f"- {verdict}" for verdict in verdicts if verdict]  # a verdict on estimators that did not run is ""
+    lines += [""]
     return "\n".join(lines)
 
 
@@ -99,7 +102,8 @@ def _table(errors: pd.DataFrame, at: float) -> pd.DataFrame:
         "faugeras-hebert",
         "weight with the lowest rotation error (first order)",
     ]
-    return pd.DataFrame(rows, columns=columns)
+    table = pd.DataFrame(rows, columns=columns)
+    return table if (errors.estimator == SEPARATE).any() else table.loc[:, table.columns != SEPARATE]
 
 
 @dataclass(frozen=True)
@@ -132,6 +136,8 @@ def _verdict(paired: pd.DataFrame, comparison: str, weight: float, alpha: float,
     """The comparison at one weight in rotation and translation, headed by heads[0] (heads[1]) only when every
     cell of both metrics is better (worse), else by heads[2]."""
     part = paired[(paired.comparison == comparison) & (paired.direction_weight == weight)]
+    if not len(part):  # a side of the comparison did not run
+        return ""
     rotation, translation = (_compare(part[part.metric == metric], alpha) for metric in ("rotation_deg", "translation"))
     if all(o.cells and o.better == o.cells for o in (rotation, translation)):
         head = heads[0]
@@ -183,8 +189,8 @@ def _small_weight_verdict(paired: pd.DataFrame, weight: float) -> str:
 def _same_cost_verdict(paired: pd.DataFrame) -> str:
     """Do the other solvers of the joint cost give dq's estimates, draw by draw?"""
     part = paired[(paired.comparison == SAME_COST) & (paired.metric == "rotation_deg")]
-    if not len(part):
-        return "No other solver of the joint cost ran beside `dq`."
+    if not len(part):  # no other solver of the joint cost ran beside `dq`
+        return ""
     names = ", ".join(f"`{n}`" for n in sorted(part.estimator.unique()))
     agreeing = part[part.same_to_rounding == part.trials]
     if len(agreeing) == len(part):
@@ -232,8 +238,8 @@ def _first_order_verdict(errors: pd.DataFrame, confidence: float, likelihood: fl
     """DQ's measured medians, points alone and joint at every weight, against first order; where it departs;
     who has no prediction; and where first order puts the best weight."""
     mine = errors[(errors.estimator == JOINT) & errors.predicted_median_rotation_deg.notna()]
-    if not len(mine):
-        return f"First order predicts none of `{JOINT}`'s rows."
+    if not len(mine):  # `dq` did not run
+        return ""
     counts = inside_counts(mine)
     ratio = mine.median_rotation_deg / mine.predicted_median_rotation_deg
     text = (
@@ -369,10 +375,12 @@ def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     at = min(study.direction_weights, key=lambda w: abs(np.log(w / likelihood)))
     rotation = paired[(paired.direction_weight == at) & (paired.metric == "rotation_deg")]
     gain, against = (rotation[rotation.comparison == c] for c in (GAIN, AGAINST))
-    evidence = (
-        f"`{experiment.name}` at a = {at:g}: better than points alone in {int((gain.ci_high < 0).sum())} of "
-        f"{len(gain)} cells, than the separate solve in {int((against.ci_high < 0).sum())} of {len(against)}"
-    )
+    if not len(gain):  # `dq` did not run: nothing to say about the joint solve
+        return []
+    evidence = f"`{experiment.name}` at a = {at:g}: better than points alone in {int((gain.ci_high < 0).sum())} of "
+    evidence += f"{len(gain)} cells"
+    if len(against):  # the separate solve ran
+        evidence += f", than the separate solve in {int((against.ci_high < 0).sum())} of {len(against)}"
     if len(gain) and (gain.ci_high < 0).all() and len(against) and (against.ci_high < 0).all():
         return [["points and directions", "`dq` or any joint estimator, with a = sigma_p^2 / sigma_d^2", evidence]]
     return [["points and directions", "no single choice: see the section", evidence]]

@@ -58,12 +58,17 @@ def section(ctx: ReportContext, experiment: Experiment) -> str:
     return "\n".join(lines)
 
 
+def _ignores(runs: pd.DataFrame) -> pd.Series:
+    """Which runs went without weights or directions a front-end supplied (a column all empty reads as NaN)."""
+    return runs.ignored.notna() & (runs.ignored != "")
+
+
 def _spreads(runs: pd.DataFrame) -> pd.Series:
     """Per pair and front-end, the spread of the rotation errors of the estimators that minimise the joint cost."""
     joint = runs[
         (runs.status == "ok")
         & (runs.estimator != "faugeras-hebert")
-        & (runs.ignored.fillna("") == "")
+        & ~_ignores(runs)
         & (runs.estimator != OWN_KISS_ICP)
     ]
     return joint.groupby(["pair", "frontend"]).rotation_error_deg.agg(np.ptp)
@@ -116,7 +121,7 @@ def _registration_findings(runs: pd.DataFrame, study) -> list[str]:
             f"- Global registration (FPFH, mutual matching, RANSAC with each estimator solving its hypotheses in "
             f"batches) succeeds for {int(glob.success.sum())} of {len(glob)} estimators from the identity."
         )
-    ignored = runs[runs.ignored.fillna("") != ""]
+    ignored = runs[_ignores(runs)]
     if len(ignored):
         uses = []
         for kind, group in ignored.groupby("ignored"):
