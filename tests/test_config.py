@@ -215,6 +215,13 @@ def test_kiss_icp_own_says_to_list_the_front_end_instead(tmp_path):
     assert "[registration.kiss_icp_own]" in message and "list 'kiss-icp-own' in [registration] frontends" in message
 
 
+@pytest.mark.parametrize("frontends", ["[]", '["kdtree", "kdtree"]'])
+def test_a_registration_lists_each_front_end_once(tmp_path, frontends):
+    text = re.sub(r"(?m)^frontends = .*$", f"frontends = {frontends}", ICP_BUNNY)
+    with pytest.raises(ConfigError, match=r"\[registration.frontends\] expected at least one front-end, each once"):
+        load(_write(tmp_path, text, name="icp_bunny"))
+
+
 def test_a_scan_dataset_reads_no_motion_or_noise(tmp_path):
     bunny = load(CONFIG_DIR / "icp_bunny.toml")
     assert bunny.settings.motion is None and "motion" not in bunny.as_dict() and "noise" not in bunny.as_dict()

@@ -111,16 +111,12 @@ def upgraded(data: dict) -> dict:
     """A registration config as recorded in provenance before `RETIRED`: `kiss_icp_own` becomes the front-end
     name, and a scan dataset's unread motion and noise are dropped, so that older result sets still report."""
     study = dict(data.get("registration", {}))
-    own = study.pop("kiss_icp_own", None)
-    if own and OWN_KISS_ICP_VARIANT not in study.get("frontends", [OWN_KISS_ICP_VARIANT]):
+    if "kiss_icp_own" not in study:  # today's keys
+        return data
+    if study.pop("kiss_icp_own") and OWN_KISS_ICP_VARIANT not in study["frontends"]:  # a record has every key
         study["frontends"] = [*study["frontends"], OWN_KISS_ICP_VARIANT]
-    if own is False and "frontends" not in study:
-        study["frontends"] = [v for v in RegistrationStudy().frontends if v != OWN_KISS_ICP_VARIANT]
-    upgraded = {**data, "registration": study} if "registration" in data else dict(data)
-    if own is not None and study.get("dataset", RegistrationStudy.dataset) != "synthetic":
-        upgraded.pop("motion", None)
-        upgraded.pop("noise", None)
-    return upgraded
+    unread = () if study["dataset"] == "synthetic" else ("motion", "noise")
+    return {key: value for key, value in data.items() if key not in unread} | {"registration": study}
 
 
 KIND = Kind(
