@@ -7,6 +7,7 @@ ran them or in what order the cells finished. Dask is imported only by `dask_exe
 """
 
 import contextlib
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,20 +37,23 @@ class Outcome:
     tables: dict[str, list[dict]] | None  # role -> rows, None when the cell raised
     error: BaseException | None = None  # what a cell raised, with its traceback (from the worker on Dask)
     usage: Usage | None = None  # which path answered how many problems, per estimator (`backend.counting`)
+    seconds: float | None = None  # how long the cell took where it ran; None when it raised
 
     @property
     def described(self) -> str:
         return f"{type(self.error).__name__}: {self.error}"
 
 
-def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> tuple[dict, Usage]:
-    """One cell's tables and which path answered its estimates, as any executor runs it (a plain top-level
-    function, so that Dask can send it to a worker)."""
+def run_cell(experiment: Experiment, names: list[str], key: tuple, data_dir: Path | None) -> tuple[dict, Usage, float]:
+    """One cell's tables, which path answered its estimates and the seconds it took, as any executor runs it (a
+    plain top-level function, so that Dask can send it to a worker, which times it: the progress lines report the
+    cell's own time, not its wait in the queue)."""
     from rigidbench.estimators import backend
 
+    started = time.perf_counter()
     with backend.counting() as usage:
         tables = KINDS[experiment.kind].run_module().run_cell(experiment, names, key, data_dir)
-    return tables, usage
+    return tables, usage, time.perf_counter() - started
 
 
 class InProcess:
@@ -60,8 +64,8 @@ class InProcess:
     def run(self, experiment: Experiment, names: list[str], keys: list[tuple], data_dir: Path | None):
         for key in keys:
             try:
-                tables, usage = run_cell(experiment, names, key, data_dir)
-                yield Outcome(key, tables, usage=usage)
+                tables, usage, seconds = run_cell(experiment, names, key, data_dir)
+                yield Outcome(key, tables, usage=usage, seconds=seconds)
             except MissingDataError:  # the experiment's data, not this cell: `run` and `reproduce` skip it
                 raise
             except Exception as error:  # an estimator's or a cell's failure: reported with its key, the rest run
@@ -86,8 +90,8 @@ class OnDask:
         for future in self._distributed.as_completed(futures):
             key = futures[future]
             if future.status == "finished":
-                tables, usage = future.result()
-                yield Outcome(key, tables, usage=usage)
+                tables, usage, seconds = future.result()
+                yield Outcome(key, tables, usage=usage, seconds=seconds)
             elif isinstance(error := future.exception(), MissingDataError):
                 raise error
             else:

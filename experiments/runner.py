@@ -2,6 +2,7 @@
 then writes the report from the result files."""
 
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from .cellstore import CellStore, Usage, column_problem, round_trip
 from .config import ConfigError, all_configs
 from .datasets import MissingDataError
 from .diff import published_by_this_code
-from .executors import InProcess, OnDask
+from .executors import InProcess, OnDask, Outcome
 from .experiment import Experiment
 from .kinds import KINDS
 from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
@@ -79,21 +80,13 @@ def tables(
     counts.resumed += len(done)
     todo = [key for key in keys if key not in done]
     failures: dict[tuple, BaseException] = {}
-    bar = tqdm(
-        total=len(keys),
-        initial=len(done),
-        desc=experiment.name,
-        unit="cell",
-        leave=False,
-        dynamic_ncols=True,
-        disable=None,
-    )
+    progress = CellProgress(experiment.name, len(keys), len(done))
     parallelism = executor.parallelism  # on Dask a round trip to the scheduler: once, not per finished cell
-    with bar:
+    with progress:
         for outcome in executor.run(experiment, names, todo, data_dir):
             if outcome.tables is None:
                 failures[outcome.key] = outcome.error
-                print(f"{experiment.name}: cell {outcome.key} failed: {outcome.described}", file=sys.stderr)
+                say(f"{experiment.name}: cell {outcome.key} failed: {outcome.described}")
             else:
                 # The stored form, whether stored or not: a resumed run publishes the same bytes (Sec. 16).
                 cell = round_trip(outcome.tables, f"a {kind.name} cell {outcome.key}")
@@ -105,9 +98,8 @@ def tables(
                 counts.computed += 1
                 if store is not None:
                     store.save(outcome.key, cell, cell_usage[outcome.key])
-            bar.update(1)
             pending = len(keys) - len(done) - len(failures)
-            bar.set_postfix(running=min(pending, parallelism), failed=len(failures), refresh=False)
+            progress.finished(outcome, running=min(pending, parallelism), failed=len(failures))
     if failures:
         raise CellsFailedError(experiment.name, failures)
     if usage is not None:
@@ -120,6 +112,50 @@ def tables(
         for role, part in done[key].items():
             rows[role] += part
     return {role: pd.DataFrame(rows[role], columns=list(columns)) for role, columns in kind.tables.items()}
+
+
+def on_terminal() -> bool:
+    """Whether stderr is a terminal, which shows progress bars; a log (CI, a file) gets a line per event instead."""
+    return sys.stderr.isatty()
+
+
+def say(message: str) -> None:
+    """A progress line on stderr, clear of any bar drawn there."""
+    tqdm.write(f"rigidbench: {message}", file=sys.stderr)
+
+
+class CellProgress:
+    """An experiment's finished cells: a bar on a terminal; else one line per cell on stderr, since a log shows no
+    bar (CI would otherwise print nothing until the experiment ends)."""
+
+    def __init__(self, experiment: str, total: int, resumed: int) -> None:
+        self.experiment, self.total, self.count = experiment, total, resumed
+        self.started = time.perf_counter()
+        self.bar = tqdm(
+            total=total,
+            initial=resumed,
+            desc=experiment,
+            unit="cell",
+            leave=False,
+            dynamic_ncols=True,
+            disable=not on_terminal(),
+        )
+
+    def __enter__(self) -> "CellProgress":
+        return self
+
+    def __exit__(self, *exception) -> None:
+        self.bar.close()
+
+    def finished(self, outcome: Outcome, running: int, failed: int) -> None:
+        """One more cell done (or failed): `running` cells are under way, `failed` have failed so far."""
+        self.count += 1
+        self.bar.update(1)
+        self.bar.set_postfix(running=running, failed=failed, refresh=False)
+        if self.bar.disable:
+            state = "failed" if outcome.seconds is None else f"done in {outcome.seconds:.1f} s"
+            elapsed = time.perf_counter() - self.started
+            say(f"{self.experiment}: cell {self.count} of {self.total} {outcome.key} {state} ({elapsed:.1f} s so far)")
 
 
 def checked_store(experiment: Experiment, names: list[str], out_dir: Path) -> CellStore:
@@ -147,18 +183,29 @@ def run(
     `data_dir` (see `datasets.data_dir`) and raise MissingDataError, naming what is missing and where to get it,
     when they are not there.
     """
+    started = time.perf_counter()
     names = estimator_names(experiment)
     store = checked_store(experiment, names, out_dir)
     _say_which_kernels_are_unchecked(names)
     if resume and published_by_this_code(out_dir, experiment):
         if counts is not None:
             counts.resumed += len(KINDS[experiment.kind].run_module().cells(experiment, names))
+        if not on_terminal():
+            say(f"{experiment.name}: already published by this code in {out_dir}; nothing to run")
         return []  # the whole set is there already
     usage: Usage = {}
+    counts = counts if counts is not None else CellCounts()
+    before = counts.computed, counts.resumed
     results = tables(experiment, names, data_dir, executor, store, resume, counts, usage)
     files = {experiment.outputs[role].file: csv_text(table) for role, table in results.items()}
     written = publish(out_dir, result_set(experiment, files, out_dir, usage))
     store.clear()
+    if not on_terminal():
+        computed, resumed = counts.computed - before[0], counts.resumed - before[1]
+        say(
+            f"{experiment.name}: finished in {time.perf_counter() - started:.1f} s, {computed} cell(s) computed "
+            f"and {resumed} resumed; published in {out_dir}"
+        )
     return written
 
 
@@ -195,7 +242,9 @@ def reproduce(
     for experiment in experiments:  # every output path, before the first experiment's cells
         checked_store(experiment, estimator_names(experiment), out_dir)
     written, skipped = [], []
-    for experiment in tqdm(experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=None):
+    for experiment in tqdm(
+        experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=not on_terminal()
+    ):
         try:
             written += run(experiment, out_dir, data_dir, executor, resume, counts)
         except MissingDataError as error:
