@@ -50,8 +50,10 @@ _CAPABILITIES: dict[str, Callable[[Estimator], bool]] = {
     "joint-optimum": lambda e: e.supports_directions and e.joint_optimum,
 }
 FRAMEWORK: set[str] = set()
-"""Checks of what rigidbench itself guarantees before any estimator runs (input validation, the uniqueness checks,
-masks, copies): every estimator passes them, so they test the framework, not the plugin's own code."""
+"""Checks of what rigidbench itself guarantees, whatever the estimator's solver answers: validation and the
+uniqueness checks refuse before the solver runs, and a mask removes its pair before the solver sees it. An
+estimator whose solver returns any valid transform passes them, so a failure is rigidbench's, not the plugin's. A
+check that judges the solver's answer (its accuracy, or what it does with the arrays it is handed) is not one."""
 
 
 def _check(*requires: str, framework: bool = False) -> Callable[[Check], Check]:
@@ -451,9 +453,10 @@ def check_far_from_origin(estimator: Estimator) -> None:
     )
 
 
-@_check(framework=True)
+@_check()
 def check_does_not_modify_inputs(estimator: Estimator) -> None:
-    # The caller's arrays are left untouched.
+    # The caller's arrays are left untouched. Points and weights reach a solver as new arrays, but directions as
+    # the caller's own: a solver that normalises them in place would change the caller's data.
     scene = _scene(
         23, noise=0.1, weights=estimator.supports_weights, n_directions=3 if estimator.supports_directions else 0
     )
@@ -463,9 +466,11 @@ def check_does_not_modify_inputs(estimator: Estimator) -> None:
         assert np.array_equal(original, scene.inputs[key]), f"estimate() modified {key}"
 
 
-@_check(framework=True)
+@_check()
 def check_accepts_array_likes(estimator: Estimator) -> None:
-    # Nested lists and float32 arrays work like float64 arrays.
+    # Nested lists and float32 arrays work like float64 arrays. Validation converts them; the answers compared are
+    # the solver's, equal for the lists only if it is deterministic, and within 1e-5 for float32 data (rounded by
+    # 6e-8 relative) only if rounding the inputs moves its answer no more than the problem's conditioning does.
     scene = _scene(24, noise=0.1)
     expected = estimator.estimate(**scene.inputs)
     as_lists = estimator.estimate(scene.inputs["model_points"].tolist(), scene.inputs["measured_points"].tolist())
@@ -665,9 +670,10 @@ def check_exact_with_one_extreme_weight(estimator: Estimator) -> None:
         _assert_transform_close(T, scene.T, scene.scale, EXACT, f"one weight of {weight:g}")
 
 
-@_check(framework=True)
+@_check()
 def check_invariant_to_scaling_the_coordinates(estimator: Estimator) -> None:
     # A well-shaped set is well posed at any size: coordinates scaled by 1e-100 .. 1e100 give the same rotation.
+    # Array solvers see the set scaled to unit extent, but the answer held to 1e-10 of the truth is their own.
     scene = _scene(46, noise=0.0)
     for factor in (1e-100, 1e-30, 1e30, 1e100):
         inputs = {k: v * factor for k, v in scene.inputs.items()}
@@ -710,14 +716,23 @@ def check_rejects_a_mirror_with_tied_singular_values(estimator: Estimator) -> No
 
 @_check(framework=True)
 def check_masked_features_are_left_out(estimator: Estimator) -> None:
-    # A masked coordinate (numpy.ma) removes its pair: a masked outlier has no influence.
+    # A masked coordinate (numpy.ma) removes its pair before the solver sees it: a solver with weights gets the pair
+    # at weight zero (that weight zero then has no influence is the solver's own, check_zero_weight_drops_pair),
+    # one without gets the other pairs alone. Either way the answer is that of the call made so by hand.
     scene = _scene(49, noise=0.0)
-    measured = scene.inputs["measured_points"].copy()
+    model, measured = scene.inputs["model_points"], scene.inputs["measured_points"].copy()
     measured[4] += 100.0
     mask = np.zeros(measured.shape, bool)
     mask[4, 1] = True
-    T = estimator.estimate(scene.inputs["model_points"], np.ma.array(measured, mask=mask))
-    _assert_transform_close(T, scene.T, scene.scale, EXACT, "masked outlier")
+    T = estimator.estimate(model, np.ma.array(measured, mask=mask))
+    if estimator.supports_weights:
+        by_hand = measured.copy()
+        by_hand[4, 1] = 0.0  # what validation reads a masked value as
+        expected = estimator.estimate(model, by_hand, point_weights=(np.arange(12) != 4).astype(float))
+    else:
+        kept = np.arange(12) != 4
+        expected = estimator.estimate(model[kept], measured[kept])
+    _assert_transform_close(T, expected, scene.scale, SAME, "a masked outlier against its pair left out by hand")
 
 
 @_check()
@@ -752,7 +767,11 @@ def _or_refused(call: Callable[[], np.ndarray]) -> np.ndarray | None:
 def check_lopsided_weights(estimator: Estimator) -> None:
     # One pair weighted 1e10 beside one of weight 1 (scipy's stand-in for an exact constraint): refused by default
     # as ill-conditioned, naming the weights; with on_degenerate="warn" an IllConditionedWarning and the rotation
-    # within scipy's 1e-4 of the exactly constrained one (or the estimator's own DegenerateInputError).
+    # within 1e-4 per entry of the exactly constrained one (or the estimator's own DegenerateInputError).
+    # The bar is scipy's own: its test_align_vectors_near_inf builds its sets the same way (pairs of lengths 1, 2
+    # and 3, 4, weights 1e10 and 1) and holds the answer to 1e-4 of the one with an infinite weight. The light pair
+    # alone fixes the rotation about the heavy pair's direction, and in sums dominated by the heavy pair it keeps
+    # only about 1e10 * 2.2e-16 = 2e-6 of its relative precision; 1e-4 is that rounding with room for the lengths.
     rng = np.random.default_rng(51)
     for _ in range(5):
         directions = random_rotations(rng, (4,))[:, 0]
@@ -766,7 +785,11 @@ def check_lopsided_weights(estimator: Estimator) -> None:
             continue
         assert warned, "no IllConditionedWarning"
         off = float(np.abs(T[:3, :3] - R).max())
-        assert off <= 1e-4, f"with on_degenerate='warn' the rotation is off by {off:.3g} (scipy allows 1e-4)"
+        assert off <= 1e-4, (
+            f"with on_degenerate='warn' the rotation is off by {off:.3g} per entry from the exactly constrained one; "
+            "allowed 1e-4, the bar scipy's own test sets for such sets (a weight of 1e10 leaves the light pair "
+            "about 2e-6 of relative precision)"
+        )
 
 
 NEAR_DEGENERATE = 1e-9

@@ -59,8 +59,8 @@ def _check(args: argparse.Namespace) -> int:
         if skipped:
             print(f"NOT RUN {name}: {len(skipped)} more check(s); {skipped[0].detail.removeprefix('not run: ')}")
     print(
-        "\n[framework] marks checks of what rigidbench guarantees before any estimator runs (validation, the "
-        "uniqueness checks, masks); the others exercise the estimators' own code"
+        "\n[framework] marks checks of what rigidbench guarantees whatever an estimator answers (validation, the "
+        "uniqueness checks, masks): a failure there is rigidbench's; the others judge the estimator's own answers"
     )
     if failed or not_run:
         print(f"\n{len(failed)} check(s) failed, {not_run} not run: " + ", ".join(failed), file=sys.stderr)

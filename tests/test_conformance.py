@@ -158,3 +158,55 @@ def test_kit_catches_a_separate_solve_that_trusts_nearly_parallel_directions():
     estimator = as_estimator(_trusts_nearly_parallel_directions, "trusting", **labels, **flags)
     failed = {r.check for r in run_checks(estimator) if not r.passed}
     assert failed == {"check_does_not_trust_nearly_parallel_directions"}
+
+
+def _identity(model_points, measured_points, point_weights=None, model_directions=None, **_):
+    """A solver that ignores its data: a valid transform, almost always the wrong one."""
+    return np.broadcast_to(np.eye(4), (*np.shape(model_points)[:-2], 4, 4)).copy()
+
+
+@pytest.mark.parametrize(("directions", "weights"), [(False, True), (True, True), (False, False)])
+def test_a_solver_answering_anything_valid_passes_every_framework_check(directions, weights):
+    # What `[framework]` promises: the check's verdict is rigidbench's, whatever the plugin's solver returns.
+    labels = {"origin": "test", "reference": "test", "summary": "test"}
+    flags = {"supports_directions": directions, "supports_weights": weights, "joint_optimum": False}
+    estimator = as_estimator(_identity, "identity", **labels, **flags)
+    results = run_checks(estimator)
+    framework = [r for r in results if r.framework]
+    assert framework and all(r.passed for r in framework), [(r.check, r.detail) for r in framework if not r.passed]
+    assert any(not r.passed for r in results if not r.framework)  # the others do judge the answers
+
+
+def _modifies_directions(model_points, measured_points, point_weights, model_directions, **rest):
+    model_directions *= 1.0 + 1e-9  # in place: the caller's own array
+    return _identity(model_points, measured_points)
+
+
+def test_a_solver_writing_into_its_arrays_fails_outside_the_framework():
+    labels = {"origin": "test", "reference": "test", "summary": "test"}
+    estimator = as_estimator(_modifies_directions, "writer", **labels, supports_directions=True, joint_optimum=False)
+    (result,) = [r for r in run_checks(estimator) if r.check == "check_does_not_modify_inputs"]
+    assert not result.passed and not result.framework and "model_directions" in result.detail
+
+
+def _reflects_on_mirrored_sets(model_points, measured_points, point_weights):
+    T = _svd_fit(model_points, measured_points, point_weights)
+    T[..., :3, 2] *= np.where(np.linalg.det(T[..., :3, :3]) > 0, 1.0, np.nan)[..., None]  # non-finite there
+    return T
+
+
+def test_a_contract_breach_on_some_data_fails_those_checks_and_the_rest_still_run():
+    labels = {"origin": "test", "reference": "test", "summary": "test"}
+    estimator = as_estimator(_reflects_on_mirrored_sets, "mirror-nan", **labels)
+    results = run_checks(estimator)
+    assert all(r.run for r in results)
+    breached = [r for r in results if "EstimatorContractError" in r.detail]
+    assert breached and len(breached) < len(results) and any(r.passed for r in results)
+
+
+def test_an_answer_of_the_wrong_shape_stops_the_kit():
+    labels = {"origin": "test", "reference": "test", "summary": "test"}
+    estimator = as_estimator(lambda model_points, measured_points, point_weights: np.eye(3), "flat", **labels)
+    results = run_checks(estimator)
+    assert [r.run for r in results] == [True] + [False] * (len(results) - 1)
+    assert "EstimatorShapeError" in results[0].detail and not results[0].passed
