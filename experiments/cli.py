@@ -249,22 +249,34 @@ def _cell_options(command: argparse.ArgumentParser) -> None:
         type=_workers,
         default=None,
         metavar="N",
-        help="run the cells on a local Dask cluster of N worker processes (the distributed extra)",
+        help="run the cells on a local Dask cluster of N worker processes (needs the distributed extra; default: "
+        "none, the cells run one after another in this process)",
     )
     where.add_argument(
         "--scheduler",
         default=None,
         metavar="ADDRESS",
-        help="run the cells on the Dask cluster at ADDRESS (tcp://host:port)",
+        help="run the cells on the running Dask cluster whose scheduler is at ADDRESS, as tcp://host:port (needs "
+        "the distributed extra; default: none, the cells run in this process)",
     )
     command.add_argument(
-        "--resume", action="store_true", help="reuse the cells an interrupted run of this config and code finished"
+        "--resume",
+        action="store_true",
+        help="reuse the cells an interrupted run of the same config and code finished into --out, and skip an "
+        "experiment already published there by this code (default: off, every cell is computed afresh)",
     )
 
 
 def parser() -> argparse.ArgumentParser:
-    top = argparse.ArgumentParser(prog="rigidbench", description=__doc__)
-    commands = top.add_subparsers(dest="command", required=True)
+    top = argparse.ArgumentParser(
+        prog="rigidbench", description="Benchmark closed-form 3-D rigid transform estimators and reproduce the paper."
+    )
+    commands = top.add_subparsers(
+        dest="command",
+        required=True,
+        metavar="COMMAND",
+        help="what to do; `rigidbench COMMAND -h` explains its options",
+    )
     listing = commands.add_parser("list", help="list the registered estimators")
     listing.add_argument(
         "--historical",
@@ -273,15 +285,26 @@ def parser() -> argparse.ArgumentParser:
     )
     listing.set_defaults(run=_list)
     check = commands.add_parser("check", help="run the conformance kit on estimators (default: all)")
-    check.add_argument("names", nargs="*", metavar="NAME", help="registered estimator names")
+    check.add_argument(
+        "names",
+        nargs="*",
+        metavar="NAME",
+        help="an estimator to check, by its registered name as `rigidbench list` shows it (default: every "
+        "registered estimator)",
+    )
     check.set_defaults(run=_check)
 
     from .paths import CONFIG_DIR, PAPER_DIR, RESULTS_DIR
 
     out_help = f"results folder (default: ./{DEFAULT_OUT}; the committed results/ only when named)"
-    estimators_help = "comma-separated estimators instead of the config's list (a plugin beside built-ins, say)"
+    estimators_help = (
+        "comma-separated registered estimators to run instead of the config's list, a plugin beside built-ins say "
+        "(default: the config's own list)"
+    )
     run = commands.add_parser("run", help="run one experiment config")
-    run.add_argument("config", type=Path, help="an experiments/configs/*.toml file")
+    run.add_argument(
+        "config", type=Path, help="the experiment's config, a TOML file (the paper's are in experiments/configs/)"
+    )
     run.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
     run.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     run.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
@@ -289,7 +312,13 @@ def parser() -> argparse.ArgumentParser:
     run.set_defaults(run=_run)
     reproduce = commands.add_parser("reproduce", help="run every config, then write the report and its figures")
     reproduce.add_argument("--out", type=Path, default=DEFAULT_OUT, help=out_help)
-    reproduce.add_argument("--paper", type=Path, default=None, help="report folder (default: OUT/paper)")
+    reproduce.add_argument(
+        "--paper",
+        type=Path,
+        default=None,
+        help="folder for the report and its figures (default: the committed paper/ when --out is results/, else "
+        "a paper folder inside --out)",
+    )
     reproduce.add_argument("--estimators", type=_names, default=None, metavar="NAMES", help=estimators_help)
     reproduce.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     _cell_options(reproduce)
@@ -330,14 +359,41 @@ def parser() -> argparse.ArgumentParser:
     report.set_defaults(run=_report)
 
     bench_report = commands.add_parser("bench-report", help="write results/benchmarks.md from pytest-benchmark JSON")
-    bench_report.add_argument("json", type=Path)
-    bench_report.add_argument("--out", type=Path, default=RESULTS_DIR / "benchmarks.md")
-    bench_report.add_argument("--summary", type=Path, default=None, help="also write the JSON without raw round times")
+    bench_report.add_argument(
+        "json",
+        type=Path,
+        help="the JSON file of a pytest-benchmark run (pytest --benchmark-json FILE; `make bench` writes "
+        ".benchmarks/latest.json)",
+    )
+    bench_report.add_argument(
+        "--out",
+        type=Path,
+        default=RESULTS_DIR / "benchmarks.md",
+        help="the report to write (default: results/benchmarks.md)",
+    )
+    bench_report.add_argument(
+        "--summary",
+        type=Path,
+        default=None,
+        help="also write the run's JSON without its raw round times to this file, small enough to commit as a "
+        "baseline for bench-compare (default: not written)",
+    )
     bench_report.set_defaults(run=_bench_report)
     compare = commands.add_parser("bench-compare", help="flag benchmarks that regressed against a baseline run")
-    compare.add_argument("baseline", type=Path)
-    compare.add_argument("current", type=Path)
-    compare.add_argument("--band", type=float, default=None, help="noise band (default: benchmarks.NOISE_BAND)")
+    compare.add_argument(
+        "baseline",
+        type=Path,
+        help="the benchmark JSON to compare against: a pytest-benchmark file or a bench-report --summary "
+        "(`make bench-compare` uses the committed results/benchmarks.json)",
+    )
+    compare.add_argument("current", type=Path, help="the benchmark JSON of the run to judge, in either form")
+    compare.add_argument(
+        "--band",
+        type=float,
+        default=None,
+        help="how much slower a benchmark may get before it counts as a regression, as a fraction of its baseline "
+        "time, both relative to the cross-covariance matmul of their own run (default: 0.3, that is 30%%)",
+    )
     compare.set_defaults(run=_bench_compare)
     return top
 

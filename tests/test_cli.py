@@ -1,7 +1,9 @@
 """The `rigidbench` command line, including plugins installed as separate packages."""
 
+import argparse
 import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -14,6 +16,7 @@ import pytest
 from copies import install_example_plugin
 
 from rigidbench.estimators.registry import builtin_names
+from rigidbench.experiments import cli
 from rigidbench.experiments.cli import UnknownEstimatorError, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -275,3 +278,40 @@ def test_workers_must_be_a_positive_count(capsys):
     with pytest.raises(SystemExit) as exited:
         main(["run", str(TABLE3), "--workers", "0"])
     assert exited.value.code == 2 and "at least 1" in capsys.readouterr().err
+
+
+# Subcommands whose parser blocks other helpers of issue 25 are writing help for; the lead empties this after the
+# merge, and from then on every subcommand is held to the test below.
+HELP_COVERED_ELSEWHERE = {"align", "diff", "evaluate", "report"}
+CODE_SYMBOL = re.compile(r"\b[a-z_][a-z0-9_]*\.[A-Z][A-Z0-9_]*\b")  # module.CONSTANT: means nothing to a user
+
+
+def _helps(command: argparse.ArgumentParser, path: str) -> Iterator[tuple[str, str | None]]:
+    """(where, help) for every argument of `command` and of its subcommands, but -h."""
+    for action in command._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        name = action.option_strings[-1] if action.option_strings else action.metavar or action.dest
+        yield f"{path} {name}", action.help
+        if isinstance(action, argparse._SubParsersAction):
+            for choice in action._choices_actions:  # each subcommand's line in the top-level help
+                yield f"{path} {choice.dest} (its summary)", choice.help
+            for name, subcommand in action.choices.items():
+                if name not in HELP_COVERED_ELSEWHERE:
+                    yield from _helps(subcommand, f"{path} {name}")
+
+
+def test_every_argument_has_help_a_user_can_read():
+    helps = dict(_helps(cli.parser(), "rigidbench"))
+    assert {"rigidbench run config", "rigidbench bench-compare --band", "rigidbench check NAME"} <= set(helps)
+    missing = [where for where, text in helps.items() if not (text or "").strip()]
+    assert not missing, f"arguments without help: {missing}"
+    symbols = {where: CODE_SYMBOL.findall(text) for where, text in helps.items() if CODE_SYMBOL.search(text)}
+    assert not symbols, f"help naming code symbols: {symbols}"
+
+
+def test_bench_compare_help_states_the_band_the_code_uses():
+    from rigidbench.experiments import benchmarks
+
+    band = dict(_helps(cli.parser(), "rigidbench"))["rigidbench bench-compare --band"]
+    assert f"default: {benchmarks.NOISE_BAND}, that is {benchmarks.NOISE_BAND:.0%}" in band % {}
