@@ -5,11 +5,14 @@ Each test runs fresh Python processes on a cache folder of its own, as separate 
 """
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from rigidbench.estimators.compiled import entry
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,7 +85,8 @@ def test_compiling_says_so_on_stderr_without_a_terminal(built):
     _, results = built
     for result in results:
         assert "compiling the estimators' kernels" in result.stderr
-        assert "compiling kernel 4 of 4" in result.stderr and "s elapsed" in result.stderr
+        lines = re.findall(r"^rigidbench: compiled kernel (\d) of 4, (\w+), in \d+\.\d s$", result.stderr, re.M)
+        assert lines == [(str(number), name) for number, name in enumerate(entry._ENTRY_POINTS, 1)]
 
 
 def test_the_crashing_sequence_runs_ten_times_in_a_row_and_writes_nothing_into_the_cache(built):

@@ -29,7 +29,7 @@ _NO_DIRECTIONS = np.empty((0, 3))
 
 def _warm(driver: ModuleType, report: bool) -> int:
     """Call every entry point of `driver` once, which compiles it (or loads it from the cache); returns how many
-    were loaded from the cache. With `report`, a line per entry point on stderr."""
+    were loaded from the cache. With `report`, a line per entry point compiled on stderr, its name and seconds."""
     model = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     measured, T, directions = model + 1.0, np.empty((4, 4)), np.eye(3)
     batch = np.stack([model] * driver.PARALLEL_PROBLEMS)
@@ -60,13 +60,11 @@ def _warm(driver: ModuleType, report: bool) -> int:
             solved,
         ),
     }
-    start = time.perf_counter()
     for number, (name, call) in enumerate(calls.items(), 1):
-        if report:
-            cache.progress(f"compiling kernel {number} of {len(calls)}, driver.{name} ...")
+        start = time.perf_counter()
         call()
         if report:
-            cache.progress(f"  {time.perf_counter() - start:.1f} s elapsed")
+            cache.progress(f"compiled kernel {number} of {len(calls)}, {name}, in {time.perf_counter() - start:.1f} s")
     return sum(sum(getattr(driver, name).stats.cache_hits.values()) for name in calls)
 
 
