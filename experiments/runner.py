@@ -211,7 +211,8 @@ def run(
 
 def _say_which_kernels_are_unchecked(names: list[str]) -> None:
     """Warn here, in the process the user watches, for each built-in whose kernel is not checked against today's
-    sources (the cells may run elsewhere, or silence warnings): it runs on its numpy path (`estimators.agreement`)."""
+    sources (the cells may run elsewhere, or silence warnings): it runs on its numpy path (`estimators.agreement`).
+    This loads the kernels too, so a first run compiles them here, its lines on stderr ahead of any progress bar."""
     from rigidbench.estimators import backend, compiled
 
     for name in names:
@@ -240,7 +241,9 @@ def reproduce(
     check_writable_folder(out_dir)
     check_writable_folder(paper_dir, what="--paper")
     for experiment in experiments:  # every output path, before the first experiment's cells
-        checked_store(experiment, estimator_names(experiment), out_dir)
+        names = estimator_names(experiment)
+        checked_store(experiment, names, out_dir)
+        _say_which_kernels_are_unchecked(names)  # and a first run's compile lines, before any bar is drawn
     written, skipped = [], []
     for experiment in tqdm(
         experiments, desc="reproduce", unit="experiment", dynamic_ncols=True, disable=not on_terminal()
