@@ -20,7 +20,8 @@ from rigidbench.estimators.geometry import apply, nearest_rigid, pose_errors
 
 from . import datasets, frontends
 from .frontends.base import check_pose, positive_option, spacing
-from .kinds.registration import VARIANTS
+from .frontends.kiss import kiss_icp_own
+from .kinds.registration import VARIANTS, Variant
 from .scans import read_scan
 
 DEFAULT_FRONTEND = "kdtree"
@@ -81,8 +82,8 @@ class Alignment:
     """The pose of SOURCE in TARGET's frame and how well it fits; with a truth, how far it is from it."""
 
     transform: np.ndarray  # T_target_source, 4x4: maps source points into the target's frame
-    iterations: int  # ICP iterations run
-    converged: bool  # whether the pose stopped changing before the iteration limit
+    iterations: int | None  # ICP iterations run (None: kiss-icp's own registration does not report them)
+    converged: bool | None  # whether the pose stopped changing before the iteration limit (None: not reported)
     fitness: float  # fraction of source points with a target point within inlier_distance at `transform`
     inlier_rmse: float  # RMS distance of those pairs (data's units); NaN when there are none
     inlier_distance: float
@@ -126,7 +127,9 @@ class Alignment:
         """The result for people: the transform, then each number with what it means."""
         rows = [f"T_target_source (maps source points into the target's frame), {self.frontend} with {self.estimator}:"]
         rows += ["  " + " ".join(f"{value:15.9f}" for value in row) for row in self.transform]
-        state = "converged" if self.converged else "not converged: the pose still moved at the last one"
+        state = {True: "converged", False: "not converged: the pose still moved at the last one"}.get(
+            self.converged, "not reported by kiss-icp's own registration"
+        )
         rows += [
             f"iterations          {self.iterations} ({state})",
             f"fitness             {self.fitness:.4f}  fraction of the {self.source_points} source points with a target "
@@ -226,10 +229,28 @@ def _init(init) -> np.ndarray | None:
     return np.eye(4) if init == "identity" else read_transform(init, "init")
 
 
-def _frontend(name: str) -> tuple[str, dict]:
+def _frontend(name: str) -> Variant:
     if name not in VARIANTS:
         raise AlignError(f"no front-end {name!r}{_suggestion(name, VARIANTS)}; available: {', '.join(VARIANTS)}")
-    return VARIANTS[name].frontend, dict(VARIANTS[name].options)
+    return VARIANTS[name]
+
+
+def _register(source, target, variant: Variant, estimator: str, start, max_iterations: int):
+    """(transform, iterations, converged, ignored): the front-end's ICP with `estimator`, or for kiss-icp-own
+    kiss-icp's own registration, which has no estimator inside and reports no iterations (None)."""
+    if variant.own_registration:
+        start = np.eye(4) if start is None else start
+        return kiss_icp_own(source, target, start, max_iterations=max_iterations), None, None, ()
+    result = frontends.align(
+        source,
+        target,
+        estimator=estimator,
+        frontend=variant.frontend,
+        init=start,
+        max_iterations=max_iterations,
+        **dict(variant.options),
+    )
+    return result.transform, result.iterations, result.converged, result.ignored
 
 
 def fit(transform: np.ndarray, source: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
@@ -265,7 +286,7 @@ def align(
     what is wrong; an unknown estimator UnknownEstimatorError.
     """
     estimators.get(estimator)  # an unknown name fails before any scan is read
-    frontend_name, options = _frontend(frontend)
+    variant = _frontend(frontend)
     start = _init(init)
     inlier_distance = positive_option("align", "inlier_distance", inlier_distance)
     source, dropped_source = _scan(source_path, "SOURCE")
@@ -278,31 +299,23 @@ def align(
     truth_pose, truth_from, truth_notes = (
         _truth(truth, data_dir, source, target) if truth is not None else (None, "", [])
     )
-    result = frontends.align(
-        source,
-        target,
-        estimator=estimator,
-        frontend=frontend_name,
-        init=start,
-        max_iterations=max_iterations,
-        **options,
-    )
+    transform, iterations, converged, ignored = _register(source, target, variant, estimator, start, max_iterations)
     if inlier_distance is None:
         inlier_distance = INLIER_SPACINGS * spacing(target, np.random.default_rng(0))
-    fitness, rmse = fit(result.transform, source, target, inlier_distance)
-    errors = pose_errors(result.transform, truth_pose) if truth_pose is not None else (None, None)
+    fitness, rmse = fit(transform, source, target, inlier_distance)
+    errors = pose_errors(transform, truth_pose) if truth_pose is not None else (None, None)
     return Alignment(
-        transform=result.transform,
-        iterations=result.iterations,
-        converged=result.converged,
+        transform=transform,
+        iterations=iterations,
+        converged=converged,
         fitness=fitness,
         inlier_rmse=rmse,
         inlier_distance=float(inlier_distance),
-        estimator=estimator,
+        estimator=variant.own_registration or estimator,  # kiss-icp-own: its own solve, not `estimator`
         frontend=frontend,
         source_points=len(source),
         target_points=len(target),
-        ignored=result.ignored,
+        ignored=ignored,
         notes=tuple(notes + truth_notes),
         truth=truth_pose,
         truth_from=truth_from,

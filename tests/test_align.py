@@ -92,7 +92,7 @@ def test_every_front_end_recovers_a_generated_motion(capsys, generated, tmp_path
     result = json.loads(out)
     rotation, translation = pose_errors(np.array(result["transform"]), T)
     extent = _extent(source)
-    if frontend == "kiss-icp":
+    if VARIANTS[frontend].frontend == "kiss-icp":
         # Its pairs are voxel representatives, not images: within a quarter of its default voxel (extent / 100), half
         # the spacing its map keeps points at.
         bound = 0.25 * extent / 100
@@ -100,7 +100,9 @@ def test_every_front_end_recovers_a_generated_motion(capsys, generated, tmp_path
     else:
         assert translation < EXACT * extent and np.radians(rotation) < EXACT, (rotation, translation)
         assert result["fitness"] == 1.0
-    assert result["frontend"] == frontend and result["converged"]
+    own = VARIANTS[frontend].own_registration  # kiss-icp-own reports no iterations, and runs no estimator
+    assert result["frontend"] == frontend and result["converged"] is (None if own else True)
+    assert result["estimator"] == (own or "dq")
     assert np.isclose(result["rotation_error_deg"], rotation, rtol=1e-9, atol=1e-12)
 
 
