@@ -131,7 +131,7 @@ class Alignment:
             self.converged, "not reported by kiss-icp's own registration"
         )
         rows += [
-            f"iterations          {self.iterations} ({state})",
+            f"iterations          {'-' if self.iterations is None else self.iterations} ({state})",
             f"fitness             {self.fitness:.4f}  fraction of the {self.source_points} source points with a target "
             f"point within {self.inlier_distance:.3g}",
             f"inlier_rmse         {self.inlier_rmse:.4g}  RMS distance of those pairs, in the data's units",
