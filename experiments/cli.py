@@ -155,13 +155,15 @@ def _diff(args: argparse.Namespace) -> int:
 
     try:
         experiments = (
-            diff.recorded_experiments(args.expected) if args.configs_from_results else config.all_configs(args.configs)
+            diff.recorded_experiments(args.expected)
+            if args.configs_from_results
+            else diff.load_configs(args.configs or [config.CONFIG_DIR])
         )
-        drifts = diff.diff_results(args.expected, args.actual, experiments)
-        provenances = diff.compare_provenance(args.expected, args.actual, experiments)
+        result = diff.compare_results(args.expected, args.actual, experiments, args.only, args.strict)
     except (diff.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
+    provenances = result.provenances
     for note in provenances.warnings + provenances.dirty:
         print(f"warning: {note}", file=sys.stderr)
     if args.strict and provenances.dirty:
@@ -171,14 +173,21 @@ def _diff(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    failures = [d for d in drifts if not d.loose]
-    for drift in drifts:
-        print(drift)
+    details = diff.detail_lines(result, None if args.details else args.limit)
+    print("\n".join(diff.summary_lines(result) + (["", *details] if details else [])))
+    failures = result.failures
     if failures:
         print(f"\n{len(failures)} cell(s) drifted beyond tolerance", file=sys.stderr)
         return 1
-    print(f"results agree ({len(drifts)} loose timing difference(s) noted)" if drifts else "results agree")
+    loose = len(result.drifts)
+    print(f"results agree ({loose} loose timing difference(s) noted)" if loose else "results agree")
     return 0
+
+
+def _limit(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"the number of drifting cells to list is a whole number, not {text!r}")
+    return int(text)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -232,6 +241,9 @@ def _bench_compare(args: argparse.Namespace) -> int:
 
 DEFAULT_OUT = Path("rigidbench-results")
 """Where run and reproduce write unless told: never into the committed results/ by default."""
+
+DIFF_LIMIT = 20
+"""How many drifting cells `diff` lists after its summary unless told: a regression drifts thousands."""
 
 DATA_HELP = "folder with the real scans (default: $RIGIDBENCH_DATA, else ../shared/data beside the project)"
 
@@ -294,24 +306,62 @@ def parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--data-dir", type=Path, default=None, help=DATA_HELP)
     _cell_options(reproduce)
     reproduce.set_defaults(run=_reproduce)
-    diff = commands.add_parser("diff", help="compare two results folders within the configs' tolerances")
-    diff.add_argument("expected", type=Path, metavar="EXPECTED_DIR")
-    diff.add_argument("actual", type=Path, metavar="ACTUAL_DIR")
+    diff = commands.add_parser(
+        "diff",
+        help="compare two results folders within the configs' tolerances",
+        description="Compare the experiments both folders hold, cell by cell within each config's tolerances: a "
+        "summary per experiment (cells compared and drifted, the worst relative drift per estimator and per column), "
+        "then the worst drifting cells. Exit 0 when every cell compared agrees (loose timing columns never fail), "
+        "1 when one drifts, 2 when the folders cannot be compared.",
+    )
+    diff.add_argument(
+        "expected",
+        type=Path,
+        metavar="EXPECTED",
+        help="the results folder to compare against, the reference (CI: the committed results/)",
+    )
+    diff.add_argument(
+        "actual", type=Path, metavar="ACTUAL", help="the results folder to check (CI: a fresh regeneration)"
+    )
     diff.add_argument(
         "--configs",
         type=Path,
-        default=CONFIG_DIR,
-        help="configs declaring the tables and tolerances (default: experiments/configs/)",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="PATH",
+        help="config folders or *.toml files declaring the tables and tolerances, one or several, after EXPECTED "
+        "and ACTUAL (default: experiments/configs/)",
     )
     diff.add_argument(
         "--configs-from-results",
         action="store_true",
-        help="compare the experiments whose configs EXPECTED_DIR's provenance records, instead of --configs",
+        help="compare the experiments whose configs EXPECTED's provenance records, instead of --configs",
+    )
+    diff.add_argument(
+        "--only",
+        type=_names,
+        default=(),
+        metavar="NAMES",
+        help="compare only these experiments (comma-separated config names, e.g. table3,fig4)",
+    )
+    diff.add_argument(
+        "--limit",
+        type=_limit,
+        default=DIFF_LIMIT,
+        metavar="N",
+        help="list at most the N worst drifting cells after the summary (default: %(default)s; 0: summary only)",
+    )
+    diff.add_argument(
+        "--details",
+        action="store_true",
+        help="list every drifting cell and every loose (timing) difference, not only the worst --limit",
     )
     diff.add_argument(
         "--strict",
         action="store_true",
-        help="exit 2 when either side was made from uncommitted changes to files its run read (CI uses this)",
+        help="exit 2 when either side was made from uncommitted changes to files its run read, or when ACTUAL "
+        "lacks an experiment EXPECTED holds (CI uses this)",
     )
     diff.set_defaults(run=_diff)
     evaluate = commands.add_parser("evaluate", help="an estimator through the kit and the experiments, with a card")

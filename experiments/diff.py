@@ -1,9 +1,11 @@
 """Reading result folders back and comparing them: the diff CI runs against the committed results, cell by cell
 within each output's tolerances, after checking each set against its provenance (`provenance.py` writes it)."""
 
+import difflib
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -11,7 +13,7 @@ from typing import Any
 import pandas as pd
 
 from .cellstore import code_sha256
-from .config import Experiment, Output, build_experiment
+from .config import Experiment, Output, build_experiment, config_paths, load
 from .provenance import experiment_estimators, provenance_name
 
 
@@ -89,6 +91,11 @@ def check_provenance(folder: Path, experiment: Experiment) -> dict[str, Any]:
     return record
 
 
+ESTIMATOR_COLUMNS = ("estimator", "method")
+"""The identifier columns that name a row's estimator, first found wins: most tables name it `estimator`; Table 3's
+limits and readings name the paper's methods (SVD, DQ) `method`."""
+
+
 @dataclass(frozen=True)
 class Drift:
     file: str
@@ -98,6 +105,7 @@ class Drift:
     actual: Any
     tolerance: str
     loose: bool = False
+    estimator: str = ""  # the row's estimator identifier, where its table has one
 
     def __str__(self) -> str:
         kind = "loose (not a failure)" if self.loose else "DRIFT"
@@ -105,6 +113,18 @@ class Drift:
             f"{kind} {self.file} {self.row} column {self.column}: expected {self.expected}, "
             f"actual {self.actual}, tolerance {self.tolerance}"
         )
+
+    @property
+    def relative(self) -> float | None:
+        """|actual - expected| / |expected|: inf from an expected zero or to or from a NaN or an infinity, None
+        where the cell is not a number on both sides (a row or a header that differs, a changed label)."""
+        numeric = all(pd.api.types.is_number(v) and not pd.api.types.is_bool(v) for v in (self.expected, self.actual))
+        if not numeric:
+            return None
+        expected, actual = float(self.expected), float(self.actual)
+        if not (math.isfinite(expected) and math.isfinite(actual)) or expected == 0:
+            return math.inf
+        return abs(actual - expected) / abs(expected)
 
 
 def _same(expected: Any, actual: Any) -> bool:
@@ -140,6 +160,14 @@ def diff_table(
     With `estimators`, only the rows of those estimators are compared, and only those present in both tables (a
     run with other estimators beside them has other comparison rows).
     """
+    return _compare_table(expected_path, actual_path, output, estimators)[1]
+
+
+def _compare_table(
+    expected_path: Path, actual_path: Path, output: Output, estimators: set[str] | None = None
+) -> tuple[int, list[Drift]]:
+    """`diff_table`'s drifts, after the number of cells compared: each value cell of a row on both sides, and
+    one per row on one side only."""
     expected, actual = _read_csv(expected_path), _read_csv(actual_path)
     if estimators is not None and "estimator" in expected.columns:
         expected = expected[expected.estimator.isin(estimators)]
@@ -149,11 +177,11 @@ def diff_table(
     file = output.file
     drifts = []
     if list(expected.columns) != list(actual.columns):
-        return [Drift(file, "header", "(columns)", list(expected.columns), list(actual.columns), "exact")]
+        return 1, [Drift(file, "header", "(columns)", list(expected.columns), list(actual.columns), "exact")]
     keys = output.identifiers
     missing_keys = [k for k in keys if k not in expected.columns]
     if missing_keys:
-        return [Drift(file, "header", ", ".join(missing_keys), "identifier columns", "absent", "exact")]
+        return 1, [Drift(file, "header", ", ".join(missing_keys), "identifier columns", "absent", "exact")]
     for side, table in (("expected", expected), ("actual", actual)):
         if table.duplicated(keys).any():
             raise UncomparableError(f"{file} ({side}): identifier columns {keys} do not identify rows uniquely")
@@ -164,16 +192,26 @@ def diff_table(
         where = ", ".join(f"{k}={v}" for k, v in zip(keys, key, strict=True))
         return f"row ({where})" + (f" (line {line + 2})" if line is not None else "")
 
-    for key in actual_rows.keys() - expected_rows.keys():
-        drifts.append(Drift(file, label(key, None), "(row)", "absent", "present", "exact"))
+    named = next((keys.index(c) for c in ESTIMATOR_COLUMNS if c in keys), None)
+
+    def estimator_of(key: tuple) -> str:
+        return "" if named is None else str(key[named])
+
+    extra = actual_rows.keys() - expected_rows.keys()
+    for key in extra:
+        drifts.append(Drift(file, label(key, None), "(row)", "absent", "present", "exact", estimator=estimator_of(key)))
+    values = [c for c in expected.columns if c not in keys]
+    cells = len(extra)
     for key, (line, row) in expected_rows.items():
         if key not in actual_rows:
-            drifts.append(Drift(file, label(key, line), "(row)", "present", "absent", "exact"))
+            drifts.append(
+                Drift(file, label(key, line), "(row)", "present", "absent", "exact", estimator=estimator_of(key))
+            )
+            cells += 1
             continue
         other = actual_rows[key]
-        for column in expected.columns:
-            if column in keys:
-                continue
+        cells += len(values)
+        for column in values:
             e, a = row[column], other[column]
             tolerance = output.tolerance_of(column, row[output.regime_column] if output.regime_column else None)
             numeric = pd.api.types.is_number(e) and pd.api.types.is_number(a)
@@ -182,8 +220,9 @@ def diff_table(
             if not numeric and _same(e, a):
                 continue
             text = tolerance.describe() if numeric else "exact"
-            drifts.append(Drift(file, label(key, line), column, e, a, text, loose=numeric and tolerance.loose))
-    return drifts
+            loose = numeric and tolerance.loose
+            drifts.append(Drift(file, label(key, line), column, e, a, text, loose, estimator_of(key)))
+    return cells, drifts
 
 
 def recorded_experiments(folder: Path) -> list[Experiment]:
@@ -258,13 +297,215 @@ def diff_results(expected_dir: Path, actual_dir: Path, experiments: list[Experim
     whole result sets made from these configs (`check_provenance`)."""
     if not experiments:
         raise UncomparableError("no experiment configs to compare against")
-    for folder in (expected_dir, actual_dir):
+    _require_folders(expected_dir, actual_dir)
+    return [d for experiment in experiments for d in _diff_experiment(expected_dir, actual_dir, experiment).drifts]
+
+
+def _require_folders(*folders: Path) -> None:
+    for folder in folders:
         if not folder.is_dir():
             raise UncomparableError(f"{folder} is not a results folder (it does not exist or is not a folder)")
-    drifts = []
-    for experiment in experiments:
-        for folder in (expected_dir, actual_dir):
-            check_provenance(folder, experiment)
-        for output in experiment.outputs.values():
-            drifts += diff_table(expected_dir / output.file, actual_dir / output.file, output)
-    return drifts
+
+
+@dataclass(frozen=True)
+class ExperimentDiff:
+    """One experiment's comparison: how many cells were compared and every drift among them, loose or not."""
+
+    name: str
+    cells: int
+    drifts: list[Drift]
+
+    @property
+    def failures(self) -> list[Drift]:
+        return [d for d in self.drifts if not d.loose]
+
+
+def _diff_experiment(expected_dir: Path, actual_dir: Path, experiment: Experiment) -> ExperimentDiff:
+    for folder in (expected_dir, actual_dir):
+        check_provenance(folder, experiment)
+    cells, drifts = 0, []
+    for output in experiment.outputs.values():
+        counted, found = _compare_table(expected_dir / output.file, actual_dir / output.file, output)
+        cells, drifts = cells + counted, drifts + found
+    return ExperimentDiff(experiment.name, cells, drifts)
+
+
+@dataclass(frozen=True)
+class ResultsDiff:
+    """What `rigidbench diff` reports: the experiments compared, one line per experiment left out (held by one
+    side only), and what the two sides' provenance says (`compare_provenance`)."""
+
+    experiments: list[ExperimentDiff]
+    skipped: list[str]
+    provenances: Provenances
+
+    @property
+    def drifts(self) -> list[Drift]:
+        return [d for e in self.experiments for d in e.drifts]
+
+    @property
+    def failures(self) -> list[Drift]:
+        return [d for d in self.drifts if not d.loose]
+
+
+def load_configs(paths: Sequence[Path]) -> list[Experiment]:
+    """The experiments of `paths`, each a folder of configs (every *.toml in it) or one config file, sorted by
+    name; the same config reached twice counts once, two different configs of one name are refused."""
+    found: dict[str, tuple[Path, Experiment]] = {}
+    for path in map(Path, paths):
+        for file in [path] if path.suffix == ".toml" or path.is_file() else config_paths(path):
+            experiment = load(file)
+            first, earlier = found.setdefault(experiment.name, (file, experiment))
+            if earlier.digest != experiment.digest:
+                raise UncomparableError(
+                    f"{first} and {file} are two different configs of the experiment {experiment.name}: "
+                    f"name only one of them in --configs"
+                )
+    return [experiment for _, (_, experiment) in sorted(found.items())]
+
+
+def select_experiments(experiments: list[Experiment], names: Sequence[str]) -> list[Experiment]:
+    """The experiments named (all of them when `names` is empty); an unknown name is refused with the closest
+    known ones and the full list."""
+    known = [e.name for e in experiments]
+    for name in names:
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=3)
+            hint = f"did you mean {' or '.join(close)}? " if close else ""
+            raise UncomparableError(f"no experiment is named {name!r}: {hint}known experiments: {', '.join(known)}")
+    return [e for e in experiments if e.name in names] if names else experiments
+
+
+def _held(folder: Path, experiment: Experiment) -> bool:
+    """Whether `folder` holds a result set of `experiment`: its provenance is there (`check_provenance` then
+    requires the rest). Tables without their provenance are a broken set, refused, not an absent one."""
+    provenance = folder / provenance_name(experiment)
+    if provenance.exists():
+        return True
+    strays = [o.file for o in experiment.outputs.values() if (folder / o.file).exists()]
+    if strays:
+        raise MissingResultError(
+            f"{provenance} is missing, yet {folder} holds {', '.join(strays)} of that set: regenerate the "
+            f"{experiment.name} results with `rigidbench run`"
+        )
+    return False
+
+
+def compare_results(
+    expected_dir: Path,
+    actual_dir: Path,
+    experiments: list[Experiment],
+    only: Sequence[str] = (),
+    strict: bool = False,
+) -> ResultsDiff:
+    """Compare the experiments (those in `only`, if given) whose result sets both folders hold, cell by cell
+    within their tolerances, and their provenance.
+
+    An experiment held by one side only is skipped and said so; `strict` (CI) refuses one that EXPECTED holds and
+    ACTUAL lacks, since a run that dropped an experiment proves nothing about it. A set with some of its files
+    missing, or not the files its provenance records, is refused as in `check_provenance`, and so is a diff that
+    compares nothing.
+    """
+    if not experiments:
+        raise UncomparableError("no experiment configs to compare against")
+    _require_folders(expected_dir, actual_dir)
+    selected = select_experiments(experiments, only)
+    both, skipped, dropped, neither = [], [], [], []
+    for experiment in selected:
+        held = _held(expected_dir, experiment), _held(actual_dir, experiment)
+        if all(held):
+            both.append(experiment)
+        elif held[0]:
+            skipped.append(f"skipped {experiment.name}: not in ACTUAL ({actual_dir})")
+            dropped.append(experiment.name)
+        elif held[1]:
+            skipped.append(f"skipped {experiment.name}: not in EXPECTED ({expected_dir})")
+        else:
+            neither.append(experiment.name)
+    if not only:  # sets of experiments the configs do not declare, held by ACTUAL alone
+        names = {e.name for e in experiments}
+        for path in sorted(actual_dir.glob("*.provenance.json")):
+            name = path.name.removesuffix(".provenance.json")
+            if name not in names and not (expected_dir / path.name).exists():
+                skipped.append(f"skipped {name}: not in EXPECTED ({expected_dir})")
+    if neither:
+        skipped.append(f"skipped, in neither folder: {', '.join(neither)}")
+    if strict and dropped:
+        raise UncomparableError(
+            f"--strict: {actual_dir} lacks the {', '.join(dropped)} result set(s) that {expected_dir} holds; a run "
+            f"that drops an experiment must not pass (run it, or compare a subset with --only and without --strict)"
+        )
+    if not both:
+        raise UncomparableError(
+            f"no experiment is in both {expected_dir} and {actual_dir}, so nothing was compared "
+            f"({'; '.join(skipped) or 'neither holds a result set of ' + ', '.join(neither)})"
+        )
+    compared = [_diff_experiment(expected_dir, actual_dir, experiment) for experiment in both]
+    return ResultsDiff(compared, skipped, compare_provenance(expected_dir, actual_dir, both))
+
+
+_SHOWN = 3  # worst columns, and worst estimators, named per experiment in the summary
+
+
+def _severity(drift: Drift) -> float:
+    """The relative drift as the summary prints it (two digits), so that drifts alike rank as ties and keep the
+    tables' order; a cell that is not a number on both sides ranks first."""
+    relative = drift.relative
+    return math.inf if relative is None else float(f"{relative:.1e}")
+
+
+def _amount(drift: Drift) -> str:
+    relative = drift.relative
+    return "changed" if relative is None else f"{relative:.1e}"
+
+
+def _worst(drifts: list[Drift], group: str, beside: str) -> str:
+    """Each group's worst drift (by column or by estimator), worst first, with the other attribute in brackets."""
+    worst: dict[str, Drift] = {}
+    for drift in drifts:
+        key = getattr(drift, group)
+        if key and (key not in worst or _severity(drift) > _severity(worst[key])):
+            worst[key] = drift
+    ranked = sorted(worst.values(), key=_severity, reverse=True)
+    shown = [
+        f"{getattr(d, group)} {_amount(d)}" + (f" ({getattr(d, beside)})" if getattr(d, beside) else "")
+        for d in ranked[:_SHOWN]
+    ]
+    more = f", and {len(ranked) - _SHOWN} more" if len(ranked) > _SHOWN else ""
+    return ", ".join(shown) + more
+
+
+def summary_lines(result: ResultsDiff) -> list[str]:
+    """Per experiment: cells compared, cells drifted and loose differences, and the worst relative drift per
+    estimator and per column (at most two lines an experiment); then the experiments skipped."""
+    lines = []
+    for experiment in result.experiments:
+        failures = experiment.failures
+        loose = len(experiment.drifts) - len(failures)
+        drifted = f"{len(failures):,} of {experiment.cells:,} cells drifted" if failures else "all"
+        line = f"{experiment.name}: {drifted}" + ("" if failures else f" {experiment.cells:,} cells agree")
+        line += f", {loose:,} loose (timing) difference(s)" if loose else ""
+        if any(d.estimator for d in failures):
+            line += f"; worst by estimator: {_worst(failures, 'estimator', 'column')}"
+        lines.append(line)
+        if failures:
+            lines.append(f"    worst by column: {_worst(failures, 'column', 'estimator')}")
+    if result.failures:
+        lines.append("(worst: the largest relative drift |actual - expected| / |expected| of a drifting cell)")
+    return lines + result.skipped
+
+
+def detail_lines(result: ResultsDiff, limit: int | None) -> list[str]:
+    """The drifting cells, worst relative drift first: at most `limit` of them, or with `limit` None all of them
+    and the loose (timing) differences after; then what was left out and how to see it."""
+    failures = sorted(result.failures, key=_severity, reverse=True)  # stable: ties keep the tables' order
+    loose = [d for d in result.drifts if d.loose]
+    if limit is None:
+        return [str(d) for d in failures + loose]
+    lines = [str(d) for d in failures[:limit]]
+    left = len(failures) - len(lines)
+    if left or loose:
+        parts = [f"{left:,} more drifting cell(s)"] if left else []
+        parts += [f"{len(loose):,} loose (timing) difference(s)"] if loose else []
+        lines.append(f"not listed: {' and '.join(parts)}; --details lists every one, --limit N the N worst")
+    return lines

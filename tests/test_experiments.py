@@ -407,9 +407,9 @@ def _regenerated(folder: Path, file: str, table: pd.DataFrame) -> None:
             record_path.write_text(json.dumps(record))
 
 
-def _diff(expected: Path, actual: Path, capsys, configs: Path | None = None) -> tuple[int, str]:
+def _diff(expected: Path, actual: Path, capsys, configs: Path | None = None, *more: str) -> tuple[int, str]:
     where = ["--configs", str(configs)] if configs else ["--configs-from-results"]
-    code = main(["diff", str(expected), str(actual), *where])
+    code = main(["diff", str(expected), str(actual), *where, *more])
     captured = capsys.readouterr()
     return code, captured.out + captured.err
 
@@ -445,7 +445,10 @@ def test_diff_timing_drift_is_loose(reproduced, tmp_path, capsys):
     table["median_s"] *= 5
     _regenerated(copy, "fig4.csv", table)
     code, out = _diff(reproduced, copy, capsys)
-    assert code == 0 and "loose (not a failure) fig4.csv" in out
+    loose = len(table)  # every row's median_s moved 5x, beyond its relative 1.0
+    assert code == 0 and f"{loose} loose (timing) difference(s)" in out and "loose (not a failure)" not in out
+    code, out = _diff(reproduced, copy, capsys, None, "--details")
+    assert code == 0 and out.count("loose (not a failure) fig4.csv") == loose
 
 
 def test_diff_missing_rows_and_files(reproduced, tmp_path, capsys):
