@@ -174,7 +174,8 @@ def _diff(args: argparse.Namespace) -> int:
         )
         return 2
     details = diff.detail_lines(result, None if args.details else args.limit)
-    print("\n".join(diff.summary_lines(result) + (["", *details] if details else [])))
+    summary = diff.summary_lines(result, None if args.details else diff.SUMMARY_WORST)
+    print("\n".join(summary + (["", *details] if details else [])))
     failures = result.failures
     if failures:
         print(f"\n{len(failures)} cell(s) drifted beyond tolerance", file=sys.stderr)
@@ -355,7 +356,8 @@ def parser() -> argparse.ArgumentParser:
     diff.add_argument(
         "--details",
         action="store_true",
-        help="list every drifting cell and every loose (timing) difference, not only the worst --limit",
+        help="list every drifting cell and every loose (timing) difference, not only the worst --limit, and "
+        "name every drifting column and estimator in the summary",
     )
     diff.add_argument(
         "--strict",

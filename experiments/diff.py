@@ -444,9 +444,6 @@ def compare_results(
     return ResultsDiff(compared, skipped, compare_provenance(expected_dir, actual_dir, both))
 
 
-_SHOWN = 3  # worst columns, and worst estimators, named per experiment in the summary
-
-
 def _severity(drift: Drift) -> float:
     """The relative drift as the summary prints it (two digits), so that drifts alike rank as ties and keep the
     tables' order; a cell that is not a number on both sides ranks first."""
@@ -459,37 +456,45 @@ def _amount(drift: Drift) -> str:
     return "changed" if relative is None else f"{relative:.1e}"
 
 
-def _worst(drifts: list[Drift], group: str, beside: str) -> str:
-    """Each group's worst drift (by column or by estimator), worst first, with the other attribute in brackets."""
+def _worst(drifts: list[Drift], group: str, beside: str, shown: int | None) -> str:
+    """Each group's worst drift (by column or by estimator), worst first, with the other attribute in brackets:
+    the `shown` worst groups, or all of them with `shown` None."""
     worst: dict[str, Drift] = {}
     for drift in drifts:
         key = getattr(drift, group)
         if key and (key not in worst or _severity(drift) > _severity(worst[key])):
             worst[key] = drift
     ranked = sorted(worst.values(), key=_severity, reverse=True)
-    shown = [
+    shown_text = [
         f"{getattr(d, group)} {_amount(d)}" + (f" ({getattr(d, beside)})" if getattr(d, beside) else "")
-        for d in ranked[:_SHOWN]
+        for d in ranked[:shown]
     ]
-    more = f", and {len(ranked) - _SHOWN} more" if len(ranked) > _SHOWN else ""
-    return ", ".join(shown) + more
+    more = f", and {len(ranked) - len(shown_text)} more" if len(ranked) > len(shown_text) else ""
+    return ", ".join(shown_text) + more
 
 
-def summary_lines(result: ResultsDiff) -> list[str]:
-    """Per experiment: cells compared, cells drifted and loose differences, and the worst relative drift per
-    estimator and per column (at most two lines an experiment); then the experiments skipped."""
+SUMMARY_WORST = 3
+"""How many estimators and columns the summary names per experiment, the worst first, unless told."""
+
+
+def summary_lines(result: ResultsDiff, shown: int | None = SUMMARY_WORST) -> list[str]:
+    """Per experiment: cells compared, cells drifted and loose differences, and the worst relative drift of the
+    `shown` worst estimators and columns (all with `shown` None), at most two lines an experiment; then the
+    experiments skipped."""
     lines = []
     for experiment in result.experiments:
         failures = experiment.failures
         loose = len(experiment.drifts) - len(failures)
-        drifted = f"{len(failures):,} of {experiment.cells:,} cells drifted" if failures else "all"
-        line = f"{experiment.name}: {drifted}" + ("" if failures else f" {experiment.cells:,} cells agree")
+        if failures:
+            line = f"{experiment.name}: {len(failures):,} of {experiment.cells:,} cells drifted"
+        else:
+            line = f"{experiment.name}: all {experiment.cells:,} cells agree"
         line += f", {loose:,} loose (timing) difference(s)" if loose else ""
         if any(d.estimator for d in failures):
-            line += f"; worst by estimator: {_worst(failures, 'estimator', 'column')}"
+            line += f"; worst by estimator: {_worst(failures, 'estimator', 'column', shown)}"
         lines.append(line)
         if failures:
-            lines.append(f"    worst by column: {_worst(failures, 'column', 'estimator')}")
+            lines.append(f"    worst by column: {_worst(failures, 'column', 'estimator', shown)}")
     if result.failures:
         lines.append("(worst: the largest relative drift |actual - expected| / |expected| of a drifting cell)")
     return lines + result.skipped

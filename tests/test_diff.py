@@ -112,13 +112,24 @@ def test_only_compares_the_experiments_named(perturbed, capsys):
 
 def test_limit_and_details(perturbed, capsys):
     where = (RESULTS_DIR, perturbed, "--configs-from-results", "--only", "table3")
+    drifting_columns = {  # table3's, in the tables that have an estimator column
+        column
+        for output in next(e for e in diff.recorded_experiments(RESULTS_DIR) if e.name == "table3").outputs.values()
+        if "estimator" in output.identifiers
+        for column in pd.read_csv(perturbed / output.file).select_dtypes("float").columns
+    }
     code, lines = _diff(capsys, *where, "--limit", "3")
     total = _drifted(lines)
     assert code == 1 and sum(line.startswith("DRIFT") for line in lines) == 3 and total > 3
     assert any(line.startswith(f"not listed: {total - 3:,} more drifting cell(s)") for line in lines)
+    by_column = next(line for line in lines if line.startswith("    worst by column: "))
+    assert by_column.count("(dq)") == diff.SUMMARY_WORST and re.search(r", and \d+ more$", by_column)
     code, lines = _diff(capsys, *where, "--details")
     assert code == 1 and sum(line.startswith("DRIFT") for line in lines) == total
     assert not any(line.startswith("not listed") for line in lines)
+    by_column = next(line for line in lines if line.startswith("    worst by column: "))
+    named = {entry.split(" ")[0] for entry in by_column.removeprefix("    worst by column: ").split(", ")}
+    assert "more" not in by_column and named <= drifting_columns and len(named) > diff.SUMMARY_WORST
     code, lines = _diff(capsys, *where, "--limit", "0")
     assert code == 1 and not any(line.startswith("DRIFT") for line in lines)
 

@@ -72,7 +72,9 @@ class Copy:
         return result
 
     def diff(self, expected: str, actual: str) -> subprocess.CompletedProcess:
-        return self.cli("diff", str(self.folder / expected), str(self.folder / actual), "--configs-from-results")
+        # --details: the drifting estimators are read from every drifting cell, not the worst few
+        where = [str(self.folder / expected), str(self.folder / actual), "--configs-from-results", "--details"]
+        return self.cli("diff", *where)
 
 
 @pytest.fixture(scope="module")
