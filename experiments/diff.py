@@ -422,7 +422,7 @@ def compare_results(
             skipped.append(f"skipped {experiment.name}: not in EXPECTED ({expected_dir})")
         else:
             neither.append(experiment.name)
-    if not only:  # sets of experiments the configs do not declare, held by ACTUAL alone
+    if not only:  # sets ACTUAL alone holds of experiments not among those to compare
         names = {e.name for e in experiments}
         for path in sorted(actual_dir.glob("*.provenance.json")):
             name = path.name.removesuffix(".provenance.json")
@@ -433,12 +433,11 @@ def compare_results(
     if strict and dropped:
         raise UncomparableError(
             f"--strict: {actual_dir} lacks the {', '.join(dropped)} result set(s) that {expected_dir} holds; a run "
-            f"that drops an experiment must not pass (run it, or compare a subset with --only and without --strict)"
+            f"that drops an experiment must not pass (run it, or name the experiments to compare with --only)"
         )
     if not both:
         raise UncomparableError(
-            f"no experiment is in both {expected_dir} and {actual_dir}, so nothing was compared "
-            f"({'; '.join(skipped) or 'neither holds a result set of ' + ', '.join(neither)})"
+            f"no experiment is in both {expected_dir} and {actual_dir}, so nothing was compared ({'; '.join(skipped)})"
         )
     compared = [_diff_experiment(expected_dir, actual_dir, experiment) for experiment in both]
     return ResultsDiff(compared, skipped, compare_provenance(expected_dir, actual_dir, both))
