@@ -175,7 +175,7 @@ def _diff(args: argparse.Namespace) -> int:
             if args.configs_from_results
             else diff.load_configs(args.configs or [config.CONFIG_DIR])
         )
-        result = diff.compare_results(args.expected, args.actual, experiments, args.only, args.strict)
+        result = diff.compare_results(args.expected, args.actual, experiments, args.only, args.strict, args.data_dir)
     except (diff.UncomparableError, config.ConfigError) as error:
         print(f"rigidbench diff: {error}", file=sys.stderr)
         return 2
@@ -435,7 +435,13 @@ def parser() -> argparse.ArgumentParser:
         "--strict",
         action="store_true",
         help="exit 2 when either side was made from uncommitted changes to files its run read, or when ACTUAL "
-        "lacks an experiment EXPECTED holds (CI uses this)",
+        "lacks an experiment EXPECTED holds whose data are present (CI uses this)",
+    )
+    diff.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help=DATA_HELP + "; an experiment whose data are absent there may be missing from ACTUAL even with --strict",
     )
     diff.set_defaults(run=_diff)
     from .evaluate import AGAINST, CONFIGS

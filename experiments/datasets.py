@@ -5,6 +5,7 @@ get it rather than a traceback.
 """
 
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +92,21 @@ THREEDMATCH = Dataset(
     ("src.npy", "ref.npy", "gt.npy"),
     "the GeoTransformer demo data, https://github.com/qinzheng93/GeoTransformer (data/demo)",
 )
+
+
+DATASETS = {dataset.name: dataset for dataset in (BUNNY, LIDAR, THREEDMATCH)}
+"""The measured datasets by the name a config gives them."""
+
+
+def absent(names: Iterable[str], root: Path) -> list[str]:
+    """Why each of the datasets `names` cannot be read from `root`, empty when all of them can."""
+    reasons = []
+    for name in names:
+        try:
+            DATASETS[name].require(root)
+        except MissingDataError as error:
+            reasons.append(str(error))
+    return reasons
 
 
 def bunny_poses(folder: Path) -> dict[str, np.ndarray]:

@@ -391,20 +391,30 @@ def _held(folder: Path, experiment: Experiment) -> bool:
     return False
 
 
+def _data_absent(experiment: Experiment, data_dir: Path | str | None) -> list[str]:
+    """Why the measured datasets the experiment reads (its settings' `datasets()`) are not in `data_dir`."""
+    from . import datasets  # only for a set one side lacks: the data's readers need scipy
+
+    needed = getattr(experiment.settings, "datasets", tuple)()
+    return datasets.absent(needed, datasets.data_dir(data_dir)) if needed else []
+
+
 def compare_results(
     expected_dir: Path,
     actual_dir: Path,
     experiments: list[Experiment],
     only: Sequence[str] = (),
     strict: bool = False,
+    data_dir: Path | str | None = None,
 ) -> ResultsDiff:
     """Compare the experiments (those in `only`, if given) whose result sets both folders hold, cell by cell
     within their tolerances, and their provenance.
 
     An experiment held by one side only is skipped and said so; `strict` (CI) refuses one that EXPECTED holds and
-    ACTUAL lacks, since a run that dropped an experiment proves nothing about it. A set with some of its files
-    missing, or not the files its provenance records, is refused as in `check_provenance`, and so is a diff that
-    compares nothing.
+    ACTUAL lacks, since a run that dropped an experiment proves nothing about it, unless the measured data it reads
+    are absent from `data_dir` (`datasets.data_dir`): a run without them skips it, as `run` and `reproduce` do. A
+    set with some of its files missing, or not the files its provenance records, is refused as in
+    `check_provenance`, and so is a diff that compares nothing.
     """
     if not experiments:
         raise UncomparableError("no experiment configs to compare against")
@@ -415,6 +425,8 @@ def compare_results(
         held = _held(expected_dir, experiment), _held(actual_dir, experiment)
         if all(held):
             both.append(experiment)
+        elif held[0] and (reasons := _data_absent(experiment, data_dir)):
+            skipped.append(f"skipped {experiment.name}: not in ACTUAL ({actual_dir}), its data absent: {reasons[0]}")
         elif held[0]:
             skipped.append(f"skipped {experiment.name}: not in ACTUAL ({actual_dir})")
             dropped.append(experiment.name)

@@ -311,9 +311,6 @@ def test_a_card_without_the_separate_solve_says_nothing_about_it(tmp_path):
     assert "0 of 0" not in card and not re.search(r"\bnan\b", card, re.IGNORECASE)
 
 
-# Subcommands whose parser blocks other helpers of issue 25 are writing help for; the lead empties this after the
-# merge, and from then on every subcommand is held to the test below.
-HELP_COVERED_ELSEWHERE = {"diff"}
 CODE_SYMBOL = re.compile(r"\b[a-z_][a-z0-9_]*\.[A-Z][A-Z0-9_]*\b")  # module.CONSTANT: means nothing to a user
 
 
@@ -328,8 +325,7 @@ def _helps(command: argparse.ArgumentParser, path: str) -> Iterator[tuple[str, s
             for choice in action._choices_actions:  # each subcommand's line in the top-level help
                 yield f"{path} {choice.dest} (its summary)", choice.help
             for name, subcommand in action.choices.items():
-                if name not in HELP_COVERED_ELSEWHERE:
-                    yield from _helps(subcommand, f"{path} {name}")
+                yield from _helps(subcommand, f"{path} {name}")
 
 
 def test_every_argument_has_help_a_user_can_read():

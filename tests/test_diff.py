@@ -173,6 +173,19 @@ def test_strict_refuses_an_actual_that_dropped_an_experiment(tmp_path, capsys):
     assert _diff(capsys, RESULTS_DIR, subset, "--strict", "--only", "table3")[0] == 0
 
 
+def test_strict_skips_an_experiment_whose_data_are_absent_and_only_then(tmp_path, capsys):
+    # A run without the scans skips the ICP experiments (exit 0, a warning each): CI without the data still passes,
+    # and one with the data still refuses a run that dropped them.
+    subset, empty = _subset(tmp_path, ["table3"]), tmp_path / "no-data"
+    empty.mkdir()
+    only = ("--only", "table3,icp_bunny")
+    code, lines = _diff(capsys, RESULTS_DIR, subset, "--strict", *only, "--data-dir", str(empty))
+    skipped = [line for line in lines if line.startswith("skipped icp_bunny")]
+    assert code == 0 and len(skipped) == 1 and "its data absent" in skipped[0] and str(empty) in skipped[0]
+    code, lines = _diff(capsys, RESULTS_DIR, subset, "--strict", *only)  # the shared data beside the project
+    assert code == 2 and f"--strict: {subset} lacks the icp_bunny result set(s)" in "\n".join(lines)
+
+
 def test_a_set_with_some_of_its_files_is_refused_not_skipped(tmp_path, capsys):
     subset = _subset(tmp_path, ["table3"])
     (subset / "table3_agreement.csv").unlink()

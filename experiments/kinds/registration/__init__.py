@@ -93,6 +93,10 @@ class Settings:
             object.__setattr__(self, "motion", self.motion or Motion())
             object.__setattr__(self, "noise", self.noise or Noise())
 
+    def datasets(self) -> tuple[str, ...]:
+        """The measured datasets (`datasets.DATASETS`) the experiment reads: a run without them is skipped."""
+        return () if self.registration.dataset == "synthetic" else (self.registration.dataset,)
+
     def problems(self) -> list[tuple[str, str]]:
         given = [name for name in ("motion", "noise") if getattr(self, name) is not None]
         if self.registration.dataset != "synthetic" and given:
