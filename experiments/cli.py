@@ -223,6 +223,46 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 1 if failing else 0
 
 
+def _traj_ape(args: argparse.Namespace) -> int:
+    from .trajectories.files import ape_of_files
+
+    result = ape_of_files(
+        args.reference,
+        args.estimate,
+        args.format,
+        args.align,
+        args.estimator,
+        args.relation,
+        args.times,
+        args.max_diff,
+        args.offset,
+    )
+    print(json.dumps(result.as_json()) if args.json else result.summary())
+    return 0
+
+
+def _traj_rpe(args: argparse.Namespace) -> int:
+    from .trajectories.files import rpe_of_files
+
+    result = rpe_of_files(
+        args.reference,
+        args.estimate,
+        args.format,
+        args.delta,
+        args.unit,
+        args.align,
+        args.estimator,
+        args.relation,
+        args.all_pairs,
+        args.pairs_from_reference,
+        args.times,
+        args.max_diff,
+        args.offset,
+    )
+    print(json.dumps(result.as_json()) if args.json else result.summary())
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     from .report import write_report
 
@@ -541,7 +581,97 @@ def parser() -> argparse.ArgumentParser:
         "time, both relative to the cross-covariance matmul of their own run (default: 0.3, that is 30%%)",
     )
     compare.set_defaults(run=_bench_compare)
+    _traj_commands(commands)
     return top
+
+
+def _traj_options(command: argparse.ArgumentParser) -> None:
+    """What `traj ape` and `traj rpe` share: the files, their format and pairing, the alignment and the relation."""
+    from .trajectories.alignment import DEFAULT_ESTIMATOR, MODES
+    from .trajectories.associate import MAX_DIFF
+    from .trajectories.files import RELATION_NAMES
+
+    command.add_argument("reference", type=Path, metavar="REF", help="the reference (ground-truth) trajectory file")
+    command.add_argument("estimate", type=Path, metavar="EST", help="the estimated trajectory file")
+    command.add_argument(
+        "--format",
+        required=True,
+        choices=("kitti", "tum"),
+        help="kitti: 12 numbers a line, the row-major 3x4 pose; tum: 't x y z qx qy qz qw' a line",
+    )
+    command.add_argument(
+        "--align",
+        choices=MODES,
+        default="none",
+        help="none (default), se3 (rotation and translation fitted to the positions), sim3 (also a scale), "
+        "scale (the scale alone) or origin (the first poses made equal), as evo's alignment options",
+    )
+    command.add_argument(
+        "--estimator",
+        metavar="NAME",
+        default=DEFAULT_ESTIMATOR,
+        help=f"the registered estimator that fits se3, sim3 and scale (default: {DEFAULT_ESTIMATOR}); the scale "
+        "is Umeyama's on its rotation",
+    )
+    command.add_argument(
+        "--relation",
+        choices=tuple(RELATION_NAMES),
+        default="trans_part",
+        help="what of each error pose is measured, by evo's names: trans_part (default; trans for short), "
+        "rot_part, angle_deg, angle_rad, full or point_distance",
+    )
+    command.add_argument(
+        "--times",
+        type=Path,
+        metavar="FILE",
+        help="a KITTI times file (one time a line) timing the frames of both files (default: none, the frames "
+        "pair by number)",
+    )
+    command.add_argument(
+        "--max-diff",
+        type=float,
+        default=MAX_DIFF,
+        metavar="SECONDS",
+        help=f"timestamps further apart are no match (default: {MAX_DIFF}, as evo's)",
+    )
+    command.add_argument(
+        "--offset",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="added to the estimate's timestamps before matching (default: 0)",
+    )
+    command.add_argument("--json", action="store_true", help="one JSON object, evo's statistics under evo's names")
+
+
+def _traj_commands(commands) -> None:
+    traj = commands.add_parser("traj", help="trajectory metrics as evo computes them, any estimator aligning")
+    metrics = traj.add_subparsers(
+        dest="metric", required=True, metavar="METRIC", help="the metric; `rigidbench traj METRIC -h` explains it"
+    )
+    ape = metrics.add_parser("ape", help="the absolute pose error of an estimate against its reference")
+    _traj_options(ape)
+    ape.set_defaults(run=_traj_ape)
+    rpe = metrics.add_parser("rpe", help="the relative pose error over pairs of poses a delta apart")
+    _traj_options(rpe)
+    rpe.add_argument("--delta", type=float, required=True, help="how far apart the poses of a pair are, in --unit")
+    rpe.add_argument(
+        "--unit",
+        choices=("frames", "m"),
+        default="frames",
+        help="frames (default) or m, the path length travelled between the poses of a pair",
+    )
+    rpe.add_argument(
+        "--all-pairs",
+        action="store_true",
+        help="every pair a delta apart, overlapping, instead of consecutive ones (default: consecutive)",
+    )
+    rpe.add_argument(
+        "--pairs-from-reference",
+        action="store_true",
+        help="choose the pairs on the reference's path instead of the estimate's (evo's default: the estimate's)",
+    )
+    rpe.set_defaults(run=_traj_rpe)
 
 
 _USER_ERRORS = {
@@ -553,6 +683,7 @@ _USER_ERRORS = {
     "datasets": ("MissingDataError", "DatasetError"),
     "scans": ("ScanFormatError",),
     "benchmarks": ("BenchmarkFileError",),
+    "trajectories.errors": ("TrajectoryError",),
 }
 
 
