@@ -92,9 +92,28 @@ THREEDMATCH = Dataset(
     ("src.npy", "ref.npy", "gt.npy"),
     "the GeoTransformer demo data, https://github.com/qinzheng93/GeoTransformer (data/demo)",
 )
+TRAJECTORIES = Dataset(
+    "trajectories",
+    "trajectories",
+    (
+        "KITTI_00_gt.txt",
+        "KITTI_00_gt_times.txt",
+        "KITTI_00_ORB.txt",
+        "KITTI_00_SPTAM.txt",
+        "fr2_desk_groundtruth.txt",
+        "fr2_desk_ORB.txt",
+        "fr2_desk_ORB_kf_mono.txt",
+        "freiburg1_xyz-groundtruth.txt",
+        "freiburg1_xyz-rgbdslam.txt",
+        "freiburg1_xyz-ORB_kf_mono.txt",
+        "res_files/orb_ape.zip",
+        "res_files/sptam_ape.zip",
+    ),
+    "the evo project's test data, https://github.com/MichaelGrupp/evo (test/data, commit 26d0953)",
+)
 
 
-DATASETS = {dataset.name: dataset for dataset in (BUNNY, LIDAR, THREEDMATCH)}
+DATASETS = {dataset.name: dataset for dataset in (BUNNY, LIDAR, THREEDMATCH, TRAJECTORIES)}
 """The measured datasets by the name a config gives them."""
 
 

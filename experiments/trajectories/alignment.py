@@ -19,7 +19,7 @@ it), so `sim3` and `scale` use Umeyama's scale on top of the estimator's rotatio
 with Sigma_xy = (1/n) sum (y_i - mu_y)(x_i - mu_x)^T and sigma_x^2 = (1/n) sum ||x_i - mu_x||^2. With R fixed, the
 cost sum ||y_i - mu_y - c R (x_i - mu_x)||^2 is a parabola in c whose minimum is this c; at Umeyama's R = U S V^T
 (Sigma_xy = U D V^T) it is tr(V S U^T U D V^T) / sigma_x^2 = tr(D S) / sigma_x^2, Umeyama 1991 eq. (42), evo's
-`c` (evo/core/geometry.py:82). The rotation of the Sim(3) fit is that of the SE(3) fit (Umeyama's R does not
+`c` (evo/core/geometry.py:83). The rotation of the Sim(3) fit is that of the SE(3) fit (Umeyama's R does not
 depend on c), so the estimator's rotation is the right one for every mode.
 """
 

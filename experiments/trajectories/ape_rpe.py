@@ -29,7 +29,7 @@ UNITS = ("frames", "m")
 
 REL_DELTA_TOL = 0.1
 """With all pairs and a delta in metres, a pair's path may differ from the delta by this fraction of it (evo's
-`rel_delta_tol`, evo/core/metrics.py:210)."""
+`rel_delta_tol`, evo/core/metrics.py:212)."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,8 @@ class PoseError:
     pairs: np.ndarray | None = None  # (M, 2) the RPE's (i, j)
     delta: float | None = None
     unit: str | None = None
+    pairs_from: str | None = None  # "estimate" (evo's default) or "reference"
+    all_pairs: bool = False
 
     @property
     def statistics(self) -> dict[str, float]:
@@ -64,7 +66,8 @@ class PoseError:
     def title(self) -> str:
         what = f"{self.metric} w.r.t. {self.relation} ({RELATIONS[self.relation]})"
         if self.metric == "RPE":
-            what += f", delta {self.delta:g} {self.unit}, {len(self.errors)} pairs"
+            kind = "all pairs" if self.all_pairs else "consecutive pairs"
+            what += f", delta {self.delta:g} {self.unit}, {len(self.errors)} {kind} chosen on the {self.pairs_from}"
         aligned = self.alignment.mode if self.alignment.estimator is None else f"{self.alignment.mode} by "
         aligned += self.alignment.estimator or ""
         return f"{what}, alignment {aligned}"
@@ -89,7 +92,12 @@ class PoseError:
             "alignment": self.alignment.as_json(),
         }
         if self.metric == "RPE":
-            info |= {"delta": self.delta, "delta_unit": self.unit}
+            info |= {
+                "delta": self.delta,
+                "delta_unit": self.unit,
+                "pairs_from": self.pairs_from,
+                "all_pairs": self.all_pairs,
+            }
         return {"stats": self.statistics, "info": info}
 
 
@@ -104,7 +112,7 @@ def _inverse(poses: np.ndarray) -> np.ndarray:
 
 
 def _reduce(E: np.ndarray, relation: str) -> np.ndarray:
-    """Each error pose E_i (N, 4, 4) as the relation's number (evo/core/metrics.py:379-405 for the RPE, :480-505
+    """Each error pose E_i (N, 4, 4) as the relation's number (evo/core/metrics.py:378-403 for the RPE, :489-513
     for the APE): the norm of its translation; ||R_i - I||_F; ||E_i - I||_F; or its rotation angle, the norm of
     the rotation vector of scipy's `Rotation.from_matrix`, as evo's `lie.so3_log_angle` (lie_algebra.py:89)."""
     if relation == "translation_part":
@@ -129,7 +137,7 @@ def _check(reference: Trajectory, estimate: Trajectory, relation: str) -> None:
 def ape(reference: Trajectory, estimate: Trajectory, alignment: Alignment, relation: str = "translation_part"):
     """The APE of the paired, aligned `estimate` (evo/core/metrics.py:409): E_i = P_i^-1 Q_i reduced by
     `relation`; for the translation part and the point distance, ||p_i - q_i|| (evo computes both from the
-    positions alone, :468)."""
+    positions alone, :470)."""
     _check(reference, estimate, relation)
     if relation in ("translation_part", "point_distance"):
         errors = np.linalg.norm(estimate.positions - reference.positions, axis=1)
@@ -139,7 +147,7 @@ def ape(reference: Trajectory, estimate: Trajectory, alignment: Alignment, relat
 
 
 def pairs_by_frames(count: int, delta: int, all_pairs: bool) -> np.ndarray:
-    """evo's `filters.filter_pairs_by_index` (evo/core/filters.py:36): (i, i + delta) for every i, or for i
+    """evo's `filters.filter_pairs_by_index` (evo/core/filters.py:40): (i, i + delta) for every i, or for i
     stepping by delta from 0 (consecutive pairs, each ending where the next begins)."""
     if all_pairs:
         starts = np.arange(max(count - delta, 0))
@@ -149,7 +157,7 @@ def pairs_by_frames(count: int, delta: int, all_pairs: bool) -> np.ndarray:
 
 
 def pairs_by_path(positions: np.ndarray, delta: float, all_pairs: bool) -> np.ndarray:
-    """evo's `filters.filter_pairs_by_path` (evo/core/filters.py:57). Consecutive pairs: walking the path from
+    """evo's `filters.filter_pairs_by_path` (evo/core/filters.py:61). Consecutive pairs: walking the path from
     pose 0, a pair ends at the first pose whose path from the pair's start reaches delta, and the next starts
     there. All pairs: for every i, the later pose j whose path length from i is nearest to delta (the first of
     equals), kept when within REL_DELTA_TOL * delta of it."""
@@ -207,8 +215,8 @@ def rpe(
 ) -> PoseError:
     """The RPE of the paired, aligned `estimate` (evo/core/metrics.py:201): for pairs (i, j) a delta apart,
     E_i = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j) reduced by `relation`; the point distance is | ||q_i - q_j|| -
-    ||p_i - p_j|| | (:320). Pairs are chosen on the estimate (evo's default) or on the reference
-    (`pairs_from_reference`, :286): by frames or by path length in metres, consecutive or all."""
+    ||p_i - p_j|| | (:314). Pairs are chosen on the estimate (evo's default) or on the reference
+    (`pairs_from_reference`, :302): by frames or by path length in metres, consecutive or all."""
     _check(reference, estimate, relation)
     pairs = _pairs(reference if pairs_from_reference else estimate, delta, unit, all_pairs)
     i, j = pairs[:, 0], pairs[:, 1]
@@ -221,6 +229,6 @@ def rpe(
         Q = _inverse(reference.poses[i]) @ reference.poses[j]
         P = _inverse(estimate.poses[i]) @ estimate.poses[j]
         errors = _reduce(_inverse(Q) @ P, relation)
-    return PoseError(
-        "RPE", relation, errors, alignment, str(reference.path), str(estimate.path), pairs, float(delta), unit
-    )
+    pairs_from = "reference" if pairs_from_reference else "estimate"
+    names = str(reference.path), str(estimate.path)
+    return PoseError("RPE", relation, errors, alignment, *names, pairs, float(delta), unit, pairs_from, all_pairs)

@@ -1,5 +1,5 @@
 """Pose-by-pose pairing of a reference and an estimate: by nearest timestamp as evo 1.38.1's
-`sync.associate_trajectories` with `SyncMethod.nearest_time` (evo/core/sync.py:116, its matching
+`sync.associate_trajectories` with `SyncMethod.nearest_time` (evo/core/sync.py:113, its matching
 `matching_time_indices` at :42), or, without timestamps (KITTI), frame by frame."""
 
 import numpy as np
@@ -8,14 +8,14 @@ from .errors import AssociationError
 from .io import Trajectory
 
 MAX_DIFF = 0.01
-"""evo's default: stamps further apart than this many seconds are no match (evo/core/sync.py:120)."""
+"""evo's default: stamps further apart than this many seconds are no match (evo/core/sync.py:118)."""
 
 
 def matching_indices(
     stamps_1: np.ndarray, stamps_2: np.ndarray, max_diff: float = MAX_DIFF, offset_2: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """For each stamp of `stamps_1` (in order), the nearest of the sorted `stamps_2` + `offset_2`, kept when at
-    most `max_diff` away: the indices of the kept pairs in each. evo's rule (evo/core/sync.py:75-109), ties
+    most `max_diff` away: the indices of the kept pairs in each. evo's rule (evo/core/sync.py:75-110), ties
     included: a stamp outside [first - max_diff, last + max_diff] of `stamps_2` is skipped; of the neighbours
     around its right insertion point (clamped to the last), the upper wins only when strictly nearer."""
     shifted = stamps_2 + offset_2

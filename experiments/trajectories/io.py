@@ -24,6 +24,11 @@ the float32 arithmetic that produced the entries adds a few units more (ORB-SLAM
 units, 9.5e-7). A rotation that is wrong rather than rounded (a scaled, sheared or unnormalised matrix) is off by
 far more, 1e-3 and up."""
 
+MOST_ROUNDING = 0.05
+"""However few digits a line is written with, a rotation further than this from orthonormal is no rotation: a line
+such as `0 0 0 0.5` (a quaternion of norm 0.5) shows no precision at all, and quaternions rounded to two decimals are
+still within 1e-2 of unit norm."""
+
 
 @dataclass(frozen=True)
 class Trajectory:
@@ -63,8 +68,9 @@ def _last_digit_unit(token: str) -> float:
 
 def _rounding_tolerance(tokens: list[str]) -> float:
     """How far from orthonormal (||R^T R - I||_F) or from unit norm (a quaternion) the entries `tokens` may be by
-    rounding alone: ROUNDING_UNITS units of the coarser of their last printed digit and float32's."""
-    return ROUNDING_UNITS * max(FLOAT32_UNIT, *(_last_digit_unit(t) for t in tokens))
+    rounding alone: ROUNDING_UNITS units of the coarser of their last printed digit and float32's, at most
+    MOST_ROUNDING."""
+    return min(MOST_ROUNDING, ROUNDING_UNITS * max(FLOAT32_UNIT, *(_last_digit_unit(t) for t in tokens)))
 
 
 def _rows(path: Path, columns: int, layout: str) -> tuple[np.ndarray, list[int], list[list[str]]]:
@@ -109,7 +115,7 @@ def _check_monotonic(path: Path, stamps: np.ndarray, lines: list[int]) -> None:
     if back.size:
         i = int(back[0]) + 1
         raise TrajectoryFormatError(
-            f"{path}, line {lines[i]}: timestamp {stamps[i]!r} is earlier than {stamps[i - 1]!r} on line "
+            f"{path}, line {lines[i]}: timestamp {stamps[i]:.9g} is earlier than {stamps[i - 1]:.9g} on line "
             f"{lines[i - 1]}; the timestamps must not decrease"
         )
 
