@@ -211,3 +211,16 @@ def test_an_exact_copy_has_no_error_in_any_mode(tmp_path):
         for relation in ape_rpe.RELATIONS:
             assert ape_rpe.ape(ref, aligned, fit, relation).statistics["max"] < 1e-8, (mode, relation)  # 9 digits
         assert ape_rpe.rpe(ref, aligned, fit, 2.0, "m", all_pairs=True).statistics["max"] < 1e-8, mode
+
+
+def test_a_times_file_for_a_tum_file_is_refused(tmp_path, capsys):
+    ref, est, times = _tum(tmp_path, "gt.txt", [0.0, 0.1]), _tum(tmp_path, "est.txt", [0.0, 0.1]), tmp_path / "t.txt"
+    times.write_text("0\n0.1\n")
+    assert main(["traj", "ape", str(ref), str(est), "--format", "tum", "--times", str(times)]) == 2
+    assert f"{times}: a times file times KITTI poses" in capsys.readouterr().err
+
+
+def test_an_unknown_estimator_is_refused_in_every_mode(tmp_path, capsys):
+    ref, est = _kitti(tmp_path, "gt.txt", 3), _kitti(tmp_path, "est.txt", 3)
+    assert main(["traj", "ape", str(ref), str(est), "--format", "kitti", "--estimator", "dqq"]) == 2
+    assert "dqq" in capsys.readouterr().err

@@ -95,6 +95,7 @@ def align(
     """The estimate aligned to the paired `reference` in `mode` (this module's docstring), and the Alignment."""
     if mode not in MODES:
         raise TrajectoryError(f"unknown alignment mode {mode!r}; the modes are {', '.join(MODES)}")
+    solver = estimators.get(estimator)  # an unknown name is an error in every mode, not only in those that fit
     identity, zero = np.eye(3), np.zeros(3)
     if mode == "none":
         return estimate, Alignment(mode, identity, zero, 1.0, None, "none")
@@ -106,7 +107,7 @@ def align(
         T = reference.poses[0] @ inverse
         return estimate.with_poses(T @ estimate.poses), Alignment(mode, T[:3, :3], T[:3, 3], 1.0, None, "none")
     model, measured = estimate.positions, reference.positions
-    fit = estimators.get(estimator).estimate(model, measured)
+    fit = solver.estimate(model, measured)
     rotation, translation = fit[:3, :3], fit[:3, 3]
     if mode == "se3":
         aligned = _apply(estimate.poses, rotation, translation, 1.0)

@@ -134,7 +134,9 @@ def _check(reference: Trajectory, estimate: Trajectory, relation: str) -> None:
         )
 
 
-def ape(reference: Trajectory, estimate: Trajectory, alignment: Alignment, relation: str = "translation_part"):
+def ape(
+    reference: Trajectory, estimate: Trajectory, alignment: Alignment, relation: str = "translation_part"
+) -> PoseError:
     """The APE of the paired, aligned `estimate` (evo/core/metrics.py:409): E_i = P_i^-1 Q_i reduced by
     `relation`; for the translation part and the point distance, ||p_i - q_i|| (evo computes both from the
     positions alone, :470)."""

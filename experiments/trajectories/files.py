@@ -6,6 +6,7 @@ from . import ape_rpe, associate, io
 from .alignment import DEFAULT_ESTIMATOR, align
 from .ape_rpe import PoseError
 from .associate import MAX_DIFF
+from .errors import TrajectoryError
 from .io import Trajectory
 
 RELATION_NAMES = {
@@ -29,6 +30,8 @@ def paired(
     offset: float = 0.0,
 ) -> tuple[Trajectory, Trajectory]:
     """The two files read and paired pose by pose; a KITTI times file, given, times the frames of both."""
+    if times is not None and format != "kitti":
+        raise TrajectoryError(f"{times}: a times file times KITTI poses; a {format} file carries its own timestamps")
     ref, est = io.read(reference, format), io.read(estimate, format)
     if times is not None:
         ref, est = io.with_times(ref, times), io.with_times(est, times)
