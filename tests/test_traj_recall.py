@@ -138,3 +138,17 @@ def test_bad_input_is_refused_with_a_message():
         registration_recall(good, good, preset="eth")
     with pytest.raises(PoseError, match="1 information matrices for 2 pairs"):
         information_recall(good, good, np.eye(6))
+
+
+def test_the_first_bad_pose_is_named():
+    poses = np.stack([np.eye(4)] * 5)
+    poses[3, :3, :3] *= 1.01
+    poses[1, :3, :3] *= 1.5
+    poses[4, 3, 0] = 2.0
+    with pytest.raises(PoseError, match=r"estimate pose 4: the bottom row is \[2. 0. 0. 1.\], not 0 0 0 1"):
+        registration_recall(poses, np.stack([np.eye(4)] * 5))
+    poses[4, 3, 0] = 0.0
+    with pytest.raises(
+        PoseError, match=r"estimate pose 1: the rotation block is not orthonormal \(\|R\^T R - I\| = 1.2"
+    ):
+        registration_recall(poses, np.stack([np.eye(4)] * 5))

@@ -1,15 +1,15 @@
 """The KITTI odometry benchmark's drift, as the devkit's cpp/evaluate_odometry.cpp defines it, and kiss-icp's port.
 
     from rigidbench.experiments.trajectories.kitti import kitti_drift
-    drift = kitti_drift(ground_truth, estimate)  # (N, 4, 4) each, frame i of one the pose of frame i of the other
+    drift = kitti_drift(ground_truth, estimate)  # (N, 4, 4) each, one pose per frame
     drift.translation_percent, drift.rotation_deg_per_m
 
 From every 10th frame, for each length of 100, 200, ..., 800 m of the ground truth's path, the segment ends at the
 first frame past that length; its error is the motion of the estimate over the segment against the ground truth's,
 divided by the length; the drift is the mean over all segments (`calcSequenceErrors` and `saveStats`). Followed:
-the devkit of the odometry benchmark (devkit_odometry.zip, evaluate_odometry.cpp as redistributed unchanged in,
-e.g., xiongxoy/xiong-viso devkit/cpp/), and kiss-icp's cpp/kiss_icp/metrics/Metrics.cpp. Where they differ and what
-is chosen: docs/design.md, "Trajectory drift and registration recall".
+the odometry benchmark's devkit_odometry.zip, cpp/evaluate_odometry.cpp, and kiss-icp 1.3.0's
+cpp/kiss_icp/metrics/Metrics.cpp. Where they differ and what is chosen: docs/design.md, "Trajectory drift and
+registration recall".
 """
 
 from dataclasses import dataclass
@@ -68,8 +68,8 @@ def rotation_error(pose_error: np.ndarray) -> np.ndarray:
     """The angle of pose errors (..., 4, 4) in radians from the trace alone, clipped (`rotationError`).
 
     Not the atan2 of `registration_metrics.rotation_angle`: the poses are orthonormal only to the digits written
-    (1e-7), which moves the trace of a segment's error by as much as the square of a 1e-3 rad angle does, so the
-    two formulas differ visibly and the tools' numbers need theirs.
+    (1e-7), which the two formulas read differently; on KITTI 00 ORB-SLAM2 the atan2 moves the rotation drift by
+    2.7e-5 relative, more than the 1e-6 to which kiss-icp is matched.
     """
     trace = pose_error[..., 0, 0] + pose_error[..., 1, 1] + pose_error[..., 2, 2]
     return np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))

@@ -30,7 +30,7 @@ class Thresholds:
 
 
 PRESETS = {
-    "3dmatch": Thresholds(15.0, 0.3, "Choy, Dong, Koltun, Deep Global Registration, CVPR 2020, Sec. 6.1"),
+    "3dmatch": Thresholds(15.0, 0.3, "Deep Global Registration (Choy, Dong, Koltun, CVPR 2020), on 3DMatch"),
     "kitti": Thresholds(5.0, 2.0, "GeoTransformer, experiments/geotransformer.kitti.*/config.py (_C.eval)"),
 }
 """A pair counts as registered when RRE < rotation_deg and RTE < translation_m, strictly, as GeoTransformer's KITTI
@@ -53,24 +53,29 @@ def check_poses(poses, name: str) -> np.ndarray:
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise PoseError(f"{name}: expected 4x4 poses, got an array of shape {T.shape}")
     flat = T.reshape(-1, 4, 4)
-    where = [f"{name} pose {i}" for i in range(len(flat))] if T.ndim > 2 else [name]
+
+    def where(i: int) -> str:
+        return f"{name} pose {i}" if T.ndim > 2 else name
+
     finite = np.isfinite(flat).all(axis=(1, 2))
     if not finite.all():
-        raise PoseError(f"{where[np.argmin(finite)]} is not finite (NaN or inf)")
-    bottom = np.abs(flat[:, 3] - (0, 0, 0, 1)).max(axis=1)
-    if (bottom > ORTHONORMAL_TOLERANCE).any():
-        raise PoseError(f"{where[np.argmax(bottom)]}: the bottom row is {flat[np.argmax(bottom), 3]}, not 0 0 0 1")
+        raise PoseError(f"{where(np.argmin(finite))} is not finite (NaN or inf)")
+    bottom = np.abs(flat[:, 3] - (0, 0, 0, 1)).max(axis=1) > ORTHONORMAL_TOLERANCE
+    if bottom.any():
+        i = np.argmax(bottom)
+        raise PoseError(f"{where(i)}: the bottom row is {flat[i, 3]}, not 0 0 0 1")
     R = flat[:, :3, :3]
     off = np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2))
     if (off > ORTHONORMAL_TOLERANCE).any():
-        i = np.argmax(off)
+        i = np.argmax(off > ORTHONORMAL_TOLERANCE)
         raise PoseError(
-            f"{where[i]}: the rotation block is not orthonormal "
+            f"{where(i)}: the rotation block is not orthonormal "
             f"(|R^T R - I| = {off[i]:.2g} > {ORTHONORMAL_TOLERANCE:g})"
         )
     det = np.linalg.det(R)
     if (det < 0).any():
-        raise PoseError(f"{where[np.argmin(det)]}: the rotation block is a reflection (det {det.min():.3g})")
+        i = np.argmax(det < 0)
+        raise PoseError(f"{where(i)}: the rotation block is a reflection (det {det[i]:.3g})")
     return T
 
 
