@@ -585,6 +585,14 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _traj_kitti(args: argparse.Namespace) -> int:
+    from .trajectories.files import kitti_of_files
+
+    result = kitti_of_files(args.reference, args.estimate, args.format, args.compat, args.times)
+    print(json.dumps(result.as_json()) if args.json else result.summary())
+    return 0
+
+
 def _traj_options(command: argparse.ArgumentParser) -> None:
     """What `traj ape` and `traj rpe` share: the files, their format and pairing, the alignment and the relation."""
     from .trajectories.alignment import DEFAULT_ESTIMATOR, MODES
@@ -672,6 +680,25 @@ def _traj_commands(commands) -> None:
         help="choose the pairs on the reference's path instead of the estimate's (evo's default: the estimate's)",
     )
     rpe.set_defaults(run=_traj_rpe)
+    kitti = metrics.add_parser("kitti", help="the KITTI odometry drift over 100-800 m segments, as the devkit's")
+    kitti.add_argument("reference", type=Path, metavar="REF", help="the ground-truth trajectory file")
+    kitti.add_argument("estimate", type=Path, metavar="EST", help="the estimated trajectory file, one pose per frame")
+    kitti.add_argument(
+        "--format",
+        choices=("kitti", "tum"),
+        default="kitti",
+        help="kitti (default): the row-major 3x4 pose a line; tum: timestamped, associated as `traj ape` does",
+    )
+    kitti.add_argument(
+        "--compat",
+        choices=("devkit", "kiss-icp"),
+        default="devkit",
+        help="devkit (default): the devkit's definition, degrees by 180/pi; kiss-icp: kiss_icp.metrics.sequence_error, "
+        "which converts by 180/3.14",
+    )
+    kitti.add_argument("--times", type=Path, metavar="FILE", help="a KITTI times file timing the frames of both files")
+    kitti.add_argument("--json", action="store_true", help="translation_percent and rotation_deg_per_m as JSON")
+    kitti.set_defaults(run=_traj_kitti)
 
 
 _USER_ERRORS = {

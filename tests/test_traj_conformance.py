@@ -226,8 +226,8 @@ def test_the_command_line_prints_the_stored_evo_ape(folder, which, name, capsys)
     argv = ["traj", "ape", str(folder / "KITTI_00_gt.txt"), str(folder / estimate), "--format", "kitti"]
     assert main([*argv, "--align", "se3", "--estimator", name, "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    assert list(printed["stats"]) == ["rmse", "mean", "median", "std", "min", "max", "sse"]
-    assert printed["stats"]["rmse"] == pytest.approx(rmse, rel=RELATIVE, abs=0)
+    assert list(printed) == ["rmse", "mean", "median", "std", "min", "max", "sse", "info"]
+    assert printed["rmse"] == pytest.approx(rmse, rel=RELATIVE, abs=0)
     assert printed["info"]["alignment"]["estimator"] == name
 
 
@@ -236,14 +236,15 @@ def test_the_command_line_rpe_is_evos(folder, pair, capsys):
     reference, estimate, format = PAIRS[pair]
     argv = ["traj", "rpe", str(folder / reference), str(folder / estimate), "--format", format, "--align", "sim3"]
     assert main([*argv, "--delta", "1", "--unit", "m", "--relation", "angle_deg", "--json"]) == 0
-    printed = json.loads(capsys.readouterr().out)["stats"]
+    printed = json.loads(capsys.readouterr().out)
+    del printed["info"]
     _assert_close(printed, _evo_rpe(pair, "sim3", "1m", "rotation_angle_deg"), "traj rpe --json", 0.0)
 
 
 def test_the_kitti_times_file_times_both_and_changes_nothing(folder, capsys):
     argv = ["traj", "ape", str(folder / "KITTI_00_gt.txt"), str(folder / "KITTI_00_ORB.txt"), "--format", "kitti"]
     assert main([*argv, "--align", "se3", "--times", str(folder / "KITTI_00_gt_times.txt"), "--json"]) == 0
-    rmse = json.loads(capsys.readouterr().out)["stats"]["rmse"]
+    rmse = json.loads(capsys.readouterr().out)["rmse"]
     assert rmse == pytest.approx(STORED["orb"][1], rel=RELATIVE, abs=0)
 
 

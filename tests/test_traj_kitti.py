@@ -1,6 +1,7 @@
 """The KITTI odometry drift: the devkit's definition against a plain re-implementation, kiss-icp's port, and bad
 input."""
 
+import json
 import math
 
 import numpy as np
@@ -173,3 +174,37 @@ def test_nan_and_non_rigid_poses_are_refused_naming_the_frame():
         kitti_drift(reference[:, :3], estimate)
     with pytest.raises(ValueError, match="unknown compat 'evo': choose one of devkit, kiss-icp"):
         kitti_drift(reference, estimate, compat="evo")
+
+
+@pytest.mark.parametrize("compat", ["devkit", "kiss-icp"])
+def test_the_command_line_prints_the_drift_of_the_library_and_of_kiss_icp(compat, capsys):
+    from kiss_icp.metrics import sequence_error
+
+    from rigidbench.experiments.cli import main
+
+    reference, estimate = _kitti("KITTI_00_gt.txt"), _kitti("KITTI_00_ORB.txt")
+    folder = datasets.data_dir() / "trajectories"
+    argv = ["traj", "kitti", str(folder / "KITTI_00_gt.txt"), str(folder / "KITTI_00_ORB.txt"), "--compat", compat]
+    assert main([*argv, "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    drift = kitti_drift(reference, estimate, compat=compat)
+    assert (printed["translation_percent"], printed["rotation_deg_per_m"]) == (
+        drift.translation_percent,
+        drift.rotation_deg_per_m,
+    )
+    if compat == "kiss-icp":
+        # kiss-icp returns floats: 6e-8 relative is their rounding.
+        assert printed["translation_percent"] == pytest.approx(sequence_error(reference, estimate)[0], rel=1e-6)
+        assert printed["rotation_deg_per_m"] == pytest.approx(sequence_error(reference, estimate)[1], rel=1e-6)
+
+
+def test_the_command_line_names_both_files_when_their_lengths_differ(tmp_path, capsys):
+    from rigidbench.experiments.cli import main
+
+    folder = datasets.data_dir() / "trajectories"
+    _kitti("KITTI_00_ORB.txt")
+    short = tmp_path / "short.txt"
+    short.write_text("".join((folder / "KITTI_00_ORB.txt").read_text().splitlines(keepends=True)[:4000]))
+    assert main(["traj", "kitti", str(folder / "KITTI_00_gt.txt"), str(short)]) == 2
+    message = capsys.readouterr().err
+    assert "KITTI_00_gt.txt" in message and "short.txt" in message and "4541" in message and "4000" in message

@@ -81,7 +81,7 @@ class PoseError:
         return "\n".join(lines)
 
     def as_json(self) -> dict:
-        """evo's result layout: `stats` under evo's names (its stats.json) and `info`."""
+        """evo's statistics under evo's names at the top level (its stats.json), and `info` beside them."""
         info = {
             "title": self.title(),
             "metric": self.metric,
@@ -98,7 +98,7 @@ class PoseError:
                 "pairs_from": self.pairs_from,
                 "all_pairs": self.all_pairs,
             }
-        return {"stats": self.statistics, "info": info}
+        return {**self.statistics, "info": info}
 
 
 def _inverse(poses: np.ndarray) -> np.ndarray:

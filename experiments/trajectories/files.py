@@ -8,6 +8,7 @@ from .ape_rpe import PoseError
 from .associate import MAX_DIFF
 from .errors import TrajectoryError
 from .io import Trajectory
+from .kitti import KittiDrift, kitti_drift
 
 RELATION_NAMES = {
     "trans_part": "translation_part",
@@ -76,3 +77,11 @@ def rpe_of_files(
     return ape_rpe.rpe(
         ref, aligned, alignment, delta, unit, RELATION_NAMES.get(relation, relation), all_pairs, pairs_from_reference
     )
+
+
+def kitti_of_files(
+    reference: Path, estimate: Path, format: str = "kitti", compat: str = "devkit", times: Path | None = None
+) -> KittiDrift:
+    """The KITTI devkit's drift of the estimate over the reference's 100-800 m segments, pose by pose."""
+    ref, est = paired(reference, estimate, format, times)
+    return kitti_drift(ref.poses, est.poses, compat=compat)

@@ -48,6 +48,32 @@ class KittiDrift:
     per_length: tuple[LengthDrift, ...]  # the lengths with at least MIN_SEGMENTS_PER_LENGTH segments, as plotted
     compat: str
 
+    def summary(self) -> str:
+        """The two drifts, then the breakdown by segment length, as the benchmark's tables list them."""
+        lines = [
+            f"KITTI drift ({self.compat}), {self.segments} segments of {SEGMENT_LENGTHS_M[0]:g}-"
+            f"{SEGMENT_LENGTHS_M[-1]:g} m",
+            f"translation_percent {self.translation_percent:.10g}",
+            f"rotation_deg_per_m  {self.rotation_deg_per_m:.10g}",
+        ]
+        lines += [
+            f"  {d.length_m:5g} m: {d.translation_percent:.6g} %, {d.rotation_deg_per_m:.6g} deg/m ({d.segments})"
+            for d in self.per_length
+        ]
+        return "\n".join(lines)
+
+    def as_json(self) -> dict:
+        """The drifts under the names `traj kitti --json` prints, with the breakdown and the mode beside them."""
+        return {
+            "translation_percent": self.translation_percent,
+            "rotation_deg_per_m": self.rotation_deg_per_m,
+            "info": {
+                "compat": self.compat,
+                "segments": self.segments,
+                "per_length": [vars(drift) for drift in self.per_length],
+            },
+        }
+
 
 def trajectory_distances(poses: np.ndarray) -> np.ndarray:
     """The path length from frame 0 to each frame, summing the steps between consecutive positions
