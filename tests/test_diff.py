@@ -1,14 +1,13 @@
 """`rigidbench diff` for people, on copies of the committed results/: the summary before the details, --only,
 --limit and --details, configs named one by one, and folders that hold only some of the experiments."""
 
-import hashlib
-import json
 import re
 import shutil
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from copies import rewrite_table
 
 from rigidbench.experiments import diff, provenance
 from rigidbench.experiments.cli import main, parser
@@ -17,17 +16,6 @@ from rigidbench.experiments.paths import RESULTS_DIR
 
 MOVE = 1e-3  # every dq estimate moved by this relative amount
 WORST = ("noise", "noise.csv", "median_rotation_deg", 1e-2)  # and one column of one table moved further
-
-
-def _rewritten(folder: Path, file: str, table: pd.DataFrame) -> None:
-    """Write `table` as a regeneration elsewhere would: the file and its hash in its set's provenance."""
-    text = provenance.csv_text(table)
-    (folder / file).write_text(text)
-    for record_path in folder.glob("*.provenance.json"):
-        record = json.loads(record_path.read_text())
-        if file in record["files"]:
-            record["files"][file] = hashlib.sha256(text.encode()).hexdigest()
-            record_path.write_text(json.dumps(record))
 
 
 def _perturbed_dq(folder: Path, only: tuple[str, ...] = ()) -> None:
@@ -43,7 +31,7 @@ def _perturbed_dq(folder: Path, only: tuple[str, ...] = ()) -> None:
             for column in table.select_dtypes("float").columns.difference(output.identifiers):
                 worst = (experiment.name, output.file, column) == WORST[:3]
                 table.loc[rows, column] *= 1 + (WORST[3] if worst else MOVE)
-            _rewritten(folder, output.file, table)
+            rewrite_table(folder, output.file, table)
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """The experiment pipeline end to end on small configs: Table 3, Fig. 4, determinism, diff and the report."""
 
-import hashlib
 import json
 import re
 import shutil
@@ -9,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from copies import rewrite_table
 
 from rigidbench import estimators
 from rigidbench.estimators.registry import builtin_names, bundled_names
-from rigidbench.experiments import diff, provenance, runner
+from rigidbench.experiments import diff, runner
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR, Experiment, Output, all_configs, load
 
@@ -385,7 +385,7 @@ def test_a_new_config_of_an_existing_kind_needs_no_code(tmp_path):
     assert diff.diff_results(out, copy, [experiment]) == []
     table = pd.read_csv(copy / "small.csv")
     table.loc[0, "sd_x"] *= 2
-    _regenerated(copy, "small.csv", table)
+    rewrite_table(copy, "small.csv", table)
     assert [d.column for d in diff.diff_results(out, copy, [experiment])] == ["sd_x"]
 
 
@@ -396,17 +396,6 @@ def _copy(reproduced: Path, tmp_path: Path) -> Path:
     copy = tmp_path / "copy"
     shutil.copytree(reproduced, copy)
     return copy
-
-
-def _regenerated(folder: Path, file: str, table: pd.DataFrame) -> None:
-    """Write `table` as a regeneration elsewhere would: the file and its hash in its set's provenance."""
-    text = provenance.csv_text(table)
-    (folder / file).write_text(text)
-    for record_path in folder.glob("*.provenance.json"):
-        record = json.loads(record_path.read_text())
-        if file in record["files"]:
-            record["files"][file] = hashlib.sha256(text.encode()).hexdigest()
-            record_path.write_text(json.dumps(record))
 
 
 def _diff(expected: Path, actual: Path, capsys, configs: Path | None = None, *more: str) -> tuple[int, str]:
@@ -426,7 +415,7 @@ def test_diff_names_the_drifting_cell(reproduced, tmp_path, capsys):
     table = pd.read_csv(copy / "table3.csv")
     row = table.index[(table.estimator == "dq") & (table.n_points == 30)][0]
     table.loc[row, "sd_y"] *= 1 + 1e-6
-    _regenerated(copy, "table3.csv", table)
+    rewrite_table(copy, "table3.csv", table)
     code, out = _diff(reproduced, copy, capsys)
     assert code == 1
     assert f"DRIFT table3.csv row (estimator=dq, n_points=30) (line {row + 2}) column sd_y" in out
@@ -437,7 +426,7 @@ def test_diff_within_tolerance_passes(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
     table["sd_x"] *= 1 + 1e-12
-    _regenerated(copy, "table3.csv", table)
+    rewrite_table(copy, "table3.csv", table)
     assert _diff(reproduced, copy, capsys)[0] == 0
 
 
@@ -445,7 +434,7 @@ def test_diff_timing_drift_is_loose(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "fig4.csv")
     table["median_s"] *= 5
-    _regenerated(copy, "fig4.csv", table)
+    rewrite_table(copy, "fig4.csv", table)
     code, out = _diff(reproduced, copy, capsys)
     loose = len(table)  # every row's median_s moved 5x, beyond its relative 1.0
     assert code == 0 and f"{loose} loose (timing) difference(s)" in out and "loose (not a failure)" not in out
@@ -456,7 +445,7 @@ def test_diff_timing_drift_is_loose(reproduced, tmp_path, capsys):
 def test_diff_missing_rows_and_files(reproduced, tmp_path, capsys):
     copy = _copy(reproduced, tmp_path)
     table = pd.read_csv(copy / "table3.csv")
-    _regenerated(copy, "table3.csv", table[table.estimator != "dq"])
+    rewrite_table(copy, "table3.csv", table[table.estimator != "dq"])
     code, out = _diff(reproduced, copy, capsys)
     assert code == 1 and "row (estimator=dq, n_points=5)" in out and "expected present, actual absent" in out
     (copy / "fig4.csv").unlink()

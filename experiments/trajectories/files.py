@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from . import ape_rpe, associate, io
-from .alignment import DEFAULT_ESTIMATOR, align
+from .alignment import DEFAULT_ESTIMATOR, Alignment, align
 from .ape_rpe import PoseError
 from .associate import MAX_DIFF
 from .errors import TrajectoryError
@@ -39,6 +39,21 @@ def paired(
     return associate.pair(ref, est, max_diff, offset)
 
 
+def _aligned(
+    reference: Path,
+    estimate: Path,
+    format: str,
+    mode: str,
+    estimator: str,
+    times: Path | None,
+    max_diff: float,
+    offset: float,
+) -> tuple[Trajectory, Trajectory, Alignment]:
+    """The reference, and the estimate paired with it and aligned in `mode`."""
+    ref, est = paired(reference, estimate, format, times, max_diff, offset)
+    return ref, *align(ref, est, mode, estimator)
+
+
 def ape_of_files(
     reference: Path,
     estimate: Path,
@@ -51,8 +66,7 @@ def ape_of_files(
     offset: float = 0.0,
 ) -> PoseError:
     """evo_ape REF EST: the APE of the estimate aligned in `mode` by `estimator`."""
-    ref, est = paired(reference, estimate, format, times, max_diff, offset)
-    aligned, alignment = align(ref, est, mode, estimator)
+    ref, aligned, alignment = _aligned(reference, estimate, format, mode, estimator, times, max_diff, offset)
     return ape_rpe.ape(ref, aligned, alignment, RELATION_NAMES.get(relation, relation))
 
 
@@ -72,8 +86,7 @@ def rpe_of_files(
     offset: float = 0.0,
 ) -> PoseError:
     """evo_rpe REF EST: the RPE of the estimate aligned in `mode` by `estimator`, pairs a delta apart."""
-    ref, est = paired(reference, estimate, format, times, max_diff, offset)
-    aligned, alignment = align(ref, est, mode, estimator)
+    ref, aligned, alignment = _aligned(reference, estimate, format, mode, estimator, times, max_diff, offset)
     return ape_rpe.rpe(
         ref, aligned, alignment, delta, unit, RELATION_NAMES.get(relation, relation), all_pairs, pairs_from_reference
     )
