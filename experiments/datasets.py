@@ -93,8 +93,26 @@ THREEDMATCH = Dataset(
     "the GeoTransformer demo data, https://github.com/qinzheng93/GeoTransformer (data/demo)",
 )
 
+TRAJECTORIES = Dataset(
+    "trajectories",
+    "trajectories",
+    (
+        "KITTI_00_gt.txt",
+        "KITTI_00_ORB.txt",
+        "KITTI_00_SPTAM.txt",
+        "fr2_desk_groundtruth.txt",
+        "fr2_desk_ORB.txt",
+        "fr2_desk_ORB_kf_mono.txt",
+        "freiburg1_xyz-groundtruth.txt",
+        "freiburg1_xyz-ORB_kf_mono.txt",
+        "freiburg1_xyz-rgbdslam.txt",
+    ),
+    "the evo project's test data, https://github.com/MichaelGrupp/evo (test/data: KITTI 00 and TUM RGB-D "
+    "trajectories with their ground truth)",
+)
 
-DATASETS = {dataset.name: dataset for dataset in (BUNNY, LIDAR, THREEDMATCH)}
+
+DATASETS = {dataset.name: dataset for dataset in (BUNNY, LIDAR, THREEDMATCH, TRAJECTORIES)}
 """The measured datasets by the name a config gives them."""
 
 

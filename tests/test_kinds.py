@@ -117,6 +117,7 @@ def test_kinds_are_discovered_in_their_order():
         "degenerate",
         "mixed",
         "registration",
+        "trajectory",
     ]
     folders = {path.parent.name for path in Path(kinds.__file__).parent.glob("*/__init__.py")}
     assert {kind.package.rsplit(".", 1)[1] for kind in KINDS.values()} == folders

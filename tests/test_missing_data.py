@@ -6,7 +6,7 @@ import pytest
 from rigidbench.experiments.cli import main
 from rigidbench.experiments.config import CONFIG_DIR
 
-NEEDS_DATA = ["icp_bunny", "icp_lidar", "icp_3dmatch"]
+NEEDS_DATA = ["icp_bunny", "icp_lidar", "icp_3dmatch", "trajectories"]
 
 
 @pytest.mark.parametrize("name", NEEDS_DATA)
