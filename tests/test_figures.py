@@ -15,7 +15,11 @@ from rigidbench.experiments.paths import RESULTS_DIR
 from rigidbench.experiments.report import experiments_in
 from rigidbench.experiments.report_context import ReportContext
 
-PANEL_COLUMN = {"noise-sweep": "scene", "registration": "frontend"}  # the kinds whose panel count the data set
+PANEL_COLUMN = {
+    "noise-sweep": "scene",
+    "registration": "frontend",
+    "trajectory": "pair",
+}  # the kinds whose panel count the data set
 MANY = 7  # panels in the grown figures
 
 
