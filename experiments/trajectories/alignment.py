@@ -19,7 +19,7 @@ it), so `sim3` and `scale` use Umeyama's scale on top of the estimator's rotatio
 with Sigma_xy = (1/n) sum (y_i - mu_y)(x_i - mu_x)^T and sigma_x^2 = (1/n) sum ||x_i - mu_x||^2. With R fixed, the
 cost sum ||y_i - mu_y - c R (x_i - mu_x)||^2 is a parabola in c whose minimum is this c; at Umeyama's R = U S V^T
 (Sigma_xy = U D V^T) it is tr(V S U^T U D V^T) / sigma_x^2 = tr(D S) / sigma_x^2, Umeyama 1991 eq. (42), evo's
-`c` (evo/core/geometry.py:82). The rotation of the Sim(3) fit is that of the SE(3) fit (Umeyama's R does not
+`c` (evo/core/geometry.py:83). The rotation of the Sim(3) fit is that of the SE(3) fit (Umeyama's R does not
 depend on c), so the estimator's rotation is the right one for every mode.
 """
 
@@ -95,6 +95,7 @@ def align(
     """The estimate aligned to the paired `reference` in `mode` (this module's docstring), and the Alignment."""
     if mode not in MODES:
         raise TrajectoryError(f"unknown alignment mode {mode!r}; the modes are {', '.join(MODES)}")
+    solver = estimators.get(estimator)  # an unknown name is an error in every mode, not only in those that fit
     identity, zero = np.eye(3), np.zeros(3)
     if mode == "none":
         return estimate, Alignment(mode, identity, zero, 1.0, None, "none")
@@ -106,7 +107,7 @@ def align(
         T = reference.poses[0] @ inverse
         return estimate.with_poses(T @ estimate.poses), Alignment(mode, T[:3, :3], T[:3, 3], 1.0, None, "none")
     model, measured = estimate.positions, reference.positions
-    fit = estimators.get(estimator).estimate(model, measured)
+    fit = solver.estimate(model, measured)
     rotation, translation = fit[:3, :3], fit[:3, 3]
     if mode == "se3":
         aligned = _apply(estimate.poses, rotation, translation, 1.0)
