@@ -103,13 +103,26 @@ def _findings(ape: pd.DataFrame) -> list[str]:
             f"- The estimators' rmse differ by at most {spread:.2g} relative on any pair and mode: one fit, rounded "
             "differently by each; which estimator aligns does not change the metric."
         )
-    metric_sim3 = fitted[(fitted["mode"] == "sim3") & (fitted.pair.str.contains("RGB-D"))]
-    for pair, part in metric_sim3.groupby("pair", sort=False):
+    if len(fitted):
+        timed = _largest_fit_ms(fitted)
         findings.append(
-            f"- {pair}: the Sim(3) fit's scale is {part.scale.median():.6g}, so the metric estimate is metric to "
-            f"{abs(part.scale.median() - 1):.1%}."
+            f"- The aligner's own time on the longest pair ({int(fitted.poses.max())} poses), median over its fits: "
+            + ", ".join(f"`{e}` {g(ms)} ms" for e, ms in timed.items())
+            + " (a loose column: it differs from run to run)."
+        )
+    metric = set(fitted[fitted["mode"] == "se3"].pair)  # a pair aligned rigidly is a metric estimate
+    for pair, part in fitted[(fitted["mode"] == "sim3") & fitted.pair.isin(metric)].groupby("pair", sort=False):
+        findings.append(
+            f"- {pair}: the Sim(3) fit's scale is {part.scale.median():.6g}; the metric estimate's scale is right to "
+            f"within {abs(part.scale.median() - 1):.1%}."
         )
     return findings
+
+
+def _largest_fit_ms(fitted: pd.DataFrame) -> pd.Series:
+    """Each estimator's median time (ms) over the fits of the pair with the most poses, fastest first."""
+    largest = fitted[fitted.poses == fitted.poses.max()]
+    return (1e3 * largest.groupby("estimator").align_s.median()).sort_values()
 
 
 def section(ctx: ReportContext, experiment: Experiment) -> str:
@@ -180,12 +193,13 @@ def summary(ctx: ReportContext, experiment: Experiment) -> list[list[str]]:
     fitted = ape[ape.estimator.isin(set(ape.estimator) - {NO_FIT}) & ape["mode"].isin(FITTED)]
     if fitted.empty or fitted.evo_rmse.isna().all():
         return []
-    timed = fitted.groupby("estimator").align_s.median().sort_values()
+    timed = _largest_fit_ms(fitted)
     return [
         [
             "aligning a trajectory to its ground truth (evo's APE)",
             "any estimator: the metric does not depend on the aligner",
             f"{ape.pair.nunique()} real pairs; every aligner agrees with evo's rmse to {int(fitted.digits.min())} or "
-            f"more digits; fastest here `{timed.index[0]}` ({g(1e3 * timed.iloc[0])} ms a fit, median)",
+            f"more digits; a fit of {int(fitted.poses.max())} poses takes {g(timed.iloc[0])} ms "
+            f"(`{timed.index[0]}`) to {g(timed.iloc[-1])} ms (`{timed.index[-1]}`)",
         ]
     ]
