@@ -1,6 +1,6 @@
-"""The trajectory-alignment experiment on a trimmed config (two pairs, two estimators): it runs and writes its
-tables, its APE statistics are evo 1.38.1's, computed here independently, its report section renders from the
-written files alone and states the digits of agreement, and missing data skip it."""
+"""The trajectory-alignment experiment on a trimmed config (three pairs, one timed by a KITTI times file; two
+estimators): it runs and writes its tables, its APE statistics are evo 1.38.1's, computed here independently, its
+report section renders from the written files alone and states the digits of agreement, and missing data skip it."""
 
 import re
 import typing
@@ -30,6 +30,14 @@ PAIRS = [
         "estimate": "KITTI_00_ORB.txt",
         "format": "kitti",
         "modes": ["none", "se3", "origin"],
+    },
+    {  # timed by the KITTI times file: associated by time, which pairs these frames one to one
+        "name": "KITTI 00 ORB-SLAM2 timed",
+        "reference": "KITTI_00_gt.txt",
+        "estimate": "KITTI_00_ORB.txt",
+        "format": "kitti",
+        "times": "KITTI_00_gt_times.txt",
+        "modes": ["se3"],
     },
     {
         "name": "fr2/desk ORB-SLAM2 mono",
@@ -86,7 +94,7 @@ def test_the_trimmed_experiment_writes_a_row_per_pair_mode_and_estimator(written
     assert np.allclose(ape[ape["mode"].isin(["sim3", "scale"])].scale, 2.228, atol=1e-3)  # the monocular scale
     paths = pd.read_csv(out / experiment.outputs["paths"].file)
     drawn = set(zip(paths.pair, paths["mode"], paths.estimator, strict=True))
-    assert drawn == {("KITTI 00 ORB-SLAM2", "se3", "dq"), ("fr2/desk ORB-SLAM2 mono", "sim3", "dq")}
+    assert drawn == {(p["name"], next(m for m in p["modes"] if m != "none"), "dq") for p in PAIRS}
     kitti = paths[paths.pair == "KITTI 00 ORB-SLAM2"]
     assert len(kitti) == 2 * len(range(0, 4541, 5))  # every fifth of 4,541 poses, both trajectories
 
@@ -144,7 +152,7 @@ def test_without_its_data_the_experiment_is_skipped(tmp_path, capsys):
 
 @needs_data
 def test_a_pair_naming_a_file_the_folder_lacks_is_missing_data(tmp_path):
-    pair = PAIRS[1] | {"estimate": "fr2_desk_ORB_kf_stereo.txt"}
+    pair = PAIRS[-1] | {"estimate": "fr2_desk_ORB_kf_stereo.txt"}
     experiment = config.load(CONFIG, {"estimators": ["dq"], "trajectories": {"pairs": [pair]}})
     with pytest.raises(MissingDataError, match=re.escape("fr2_desk_ORB_kf_stereo.txt")):
         runner.run(experiment, tmp_path / "out")
