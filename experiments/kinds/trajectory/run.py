@@ -87,7 +87,7 @@ def evo_rmse(experiment: Experiment, pair: Pair, mode: str, data_dir) -> float:
     reference_path, estimate_path, times = _paths(pair, data_dir)
     if pair.format == "kitti":
         reference, estimate = (file_interface.read_kitti_poses_file(p) for p in (reference_path, estimate_path))
-        if times is not None:  # evo reads no KITTI times: the trajectories are built with them, as evo_ape's caller
+        if times is not None:  # evo's KITTI reader has no times: the timed trajectories are built from its poses
             stamps = np.loadtxt(times, ndmin=1)
             reference, estimate = (
                 PoseTrajectory3D(poses_se3=t.poses_se3, timestamps=stamps) for t in (reference, estimate)
