@@ -208,3 +208,18 @@ def test_the_command_line_names_both_files_when_their_lengths_differ(tmp_path, c
     assert main(["traj", "kitti", str(folder / "KITTI_00_gt.txt"), str(short)]) == 2
     message = capsys.readouterr().err
     assert "KITTI_00_gt.txt" in message and "short.txt" in message and "4541" in message and "4000" in message
+
+
+@pytest.mark.parametrize("estimate", ["KITTI_00_ORB.txt", "KITTI_00_SPTAM.txt"])
+def test_kiss_icps_absolute_trajectory_error_is_the_se3_ape(estimate):
+    """kiss_icp.metrics.absolute_trajectory_error: Umeyama without scale on the positions, then the rmse of the
+    error poses' rotation angle (rad) and translation (m); returned as floats, hence 1e-6 relative."""
+    from kiss_icp.metrics import absolute_trajectory_error
+
+    from rigidbench.experiments.trajectories.files import ape_of_files
+
+    folder = datasets.data_dir() / "trajectories"
+    rotation, translation = absolute_trajectory_error(_kitti("KITTI_00_gt.txt"), _kitti(estimate))
+    files = (folder / "KITTI_00_gt.txt", folder / estimate, "kitti", "se3")
+    assert ape_of_files(*files).statistics["rmse"] == pytest.approx(translation, rel=1e-6)
+    assert ape_of_files(*files, relation="angle_rad").statistics["rmse"] == pytest.approx(rotation, rel=1e-6)

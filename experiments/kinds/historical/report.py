@@ -101,7 +101,8 @@ def _published_ratios(sizes: list[int]) -> str:
 def _refused(sd: pd.DataFrame, name: str) -> str:
     rows = sd[sd.estimator == name]
     failed, trials = int(rows.failed.sum()), int(rows.trials.sum())
-    kinds = "; ".join(sorted({f.split(":")[0] for f in rows.failures.fillna("") if f}))
+    # A column without any failure reads back as floats (all NaN): only strings name a failure.
+    kinds = "; ".join(sorted({f.split(":")[0] for f in rows.failures if isinstance(f, str) and f}))
     return f"{failed} of {trials}" + (f" ({kinds})" if kinds else "")
 
 
