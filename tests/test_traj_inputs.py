@@ -224,3 +224,24 @@ def test_an_unknown_estimator_is_refused_in_every_mode(tmp_path, capsys):
     ref, est = _kitti(tmp_path, "gt.txt", 3), _kitti(tmp_path, "est.txt", 3)
     assert main(["traj", "ape", str(ref), str(est), "--format", "kitti", "--estimator", "dqq"]) == 2
     assert "dqq" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["missing", "folder", "binary"])
+def test_a_path_that_is_no_readable_text_file(tmp_path, case):
+    path = tmp_path / "poses.txt"
+    if case == "folder":
+        path.mkdir()
+    elif case == "binary":
+        path.write_bytes(b"1 0 0 0 \xff\xfe\x00 0 1 0 0 0 0 1 0\n")
+    expected = {"missing": "cannot be read", "folder": "cannot be read", "binary": "not a text file"}[case]
+    with _raises(TrajectoryFormatError, str(path), expected):
+        io.read_kitti(path)
+
+
+def test_a_trajectory_along_a_line_fixes_no_rigid_alignment(tmp_path, capsys):
+    straight = tmp_path / "straight.txt"
+    straight.write_text("".join(f"{i}.0 {i} 0 0 0 0 0 1\n" for i in range(10)))
+    argv = ["traj", "ape", str(straight), str(straight), "--format", "tum"]
+    assert main([*argv, "--align", "se3"]) == 2
+    assert "straight.txt: its 10 paired positions do not fix a se3 alignment" in capsys.readouterr().err
+    assert main([*argv, "--align", "origin"]) == 0

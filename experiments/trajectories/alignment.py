@@ -107,7 +107,13 @@ def align(
         T = reference.poses[0] @ inverse
         return estimate.with_poses(T @ estimate.poses), Alignment(mode, T[:3, :3], T[:3, 3], 1.0, None, "none")
     model, measured = estimate.positions, reference.positions
-    fit = solver.estimate(model, measured)
+    try:
+        fit = solver.estimate(model, measured)
+    except estimators.DegenerateInputError as error:
+        raise TrajectoryError(
+            f"{estimate.path}: its {len(model)} paired positions do not fix a {mode} alignment ({error}); a "
+            "trajectory that stands still or runs along a line has no rotation to fit: use --align origin or none"
+        ) from None
     rotation, translation = fit[:3, :3], fit[:3, 3]
     if mode == "se3":
         aligned = _apply(estimate.poses, rotation, translation, 1.0)

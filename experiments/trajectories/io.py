@@ -76,26 +76,31 @@ def _rounding_tolerance(tokens: list[str]) -> float:
 def _rows(path: Path, columns: int, layout: str) -> tuple[np.ndarray, list[int], list[list[str]]]:
     """The numbers of every data line (not empty, not a `#` comment), their 1-based line numbers and their
     tokens; a line with another count of numbers, a word or a NaN/inf is an error naming the file and line."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # -sig: a byte-order mark, as evo skips one
+    except OSError as error:
+        raise TrajectoryFormatError(f"{path}: cannot be read ({error.strerror or error})") from None
+    except UnicodeDecodeError as error:
+        raise TrajectoryFormatError(f"{path}: not a text file ({error.reason} at byte {error.start})") from None
     rows, lines, tokens = [], [], []
-    with open(path, encoding="utf-8-sig") as file:  # -sig: a byte-order mark, as evo skips one
-        for number, line in enumerate(file, start=1):
-            words = line.split()
-            if not words or line.startswith("#"):
-                continue
-            if len(words) != columns:
-                raise TrajectoryFormatError(
-                    f"{path}, line {number}: {len(words)} numbers, but a {layout} line has {columns}"
-                )
-            try:
-                values = [float(word) for word in words]
-            except ValueError:
-                bad = next(w for w in words if not _is_number(w))
-                raise TrajectoryFormatError(f"{path}, line {number}: {bad!r} is not a number") from None
-            if not all(np.isfinite(values)):
-                raise TrajectoryFormatError(f"{path}, line {number}: a NaN or infinite number in a pose")
-            rows.append(values)
-            lines.append(number)
-            tokens.append(words)
+    for number, line in enumerate(text.split("\n"), start=1):  # numbered by newline, as an editor numbers them
+        words = line.split()
+        if not words or line.startswith("#"):
+            continue
+        if len(words) != columns:
+            raise TrajectoryFormatError(
+                f"{path}, line {number}: {len(words)} numbers, but a {layout} line has {columns}"
+            )
+        try:
+            values = [float(word) for word in words]
+        except ValueError:
+            bad = next(w for w in words if not _is_number(w))
+            raise TrajectoryFormatError(f"{path}, line {number}: {bad!r} is not a number") from None
+        if not all(np.isfinite(values)):
+            raise TrajectoryFormatError(f"{path}, line {number}: a NaN or infinite number in a pose")
+        rows.append(values)
+        lines.append(number)
+        tokens.append(words)
     if not rows:
         raise TrajectoryFormatError(f"{path}: no poses (an empty file, or only comments)")
     return np.array(rows, dtype=np.float64), lines, tokens
