@@ -156,3 +156,10 @@ def test_a_pair_naming_a_file_the_folder_lacks_is_missing_data(tmp_path):
     experiment = config.load(CONFIG, {"estimators": ["dq"], "trajectories": {"pairs": [pair]}})
     with pytest.raises(MissingDataError, match=re.escape("fr2_desk_ORB_kf_stereo.txt")):
         runner.run(experiment, tmp_path / "out")
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "/etc/passwd", "sub/KITTI_00_gt.txt", ".."])
+def test_a_pair_names_a_file_of_the_data_folder_not_a_path(name):
+    pairs = [PAIRS[0] | {"reference": name}]
+    with pytest.raises(config.ConfigError, match=r"pairs\[0\]\.reference.*plain file names"):
+        config.load(CONFIG, overrides={"trajectories": {"pairs": pairs}})

@@ -3,6 +3,7 @@ each of evo's alignment modes that applies, with evo's APE beside (docs/design.m
 experiment")."""
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 from .. import Kind
@@ -42,6 +43,9 @@ class Pair:
             out.append(("modes", "at least one alignment mode, each once"))
         if self.figure_mode and self.figure_mode not in self.modes:
             out.append(("figure_mode", f"one of the pair's modes ({', '.join(self.modes)})"))
+        files = [name for name in (self.reference, self.estimate, self.times) if name]
+        if any(Path(name).name != name or name in (".", "..") for name in files):
+            out.append(("reference", "plain file names inside the trajectories data folder, without a path"))
         if self.times and self.format != "kitti":
             out.append(("times", "no times file: only a KITTI file lacks timestamps"))
         return out
