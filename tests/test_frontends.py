@@ -197,7 +197,7 @@ def test_registration_experiment_records_runs_history_and_failures(tmp_path, mon
 
     overrides = {
         "estimators": ["dq", "open3d-umeyama"],
-        "registration": {"synthetic_points": 2000, "frontends": ["kdtree", "kiss-icp"], "voxel": 8.0},
+        "registration": {"synthetic_points": 2000, "frontends": ["kdtree", "kiss-icp", "kiss-icp-own"], "voxel": 8.0},
     }
     experiment = load(ROOT / "experiments" / "configs" / "icp_synthetic.toml", overrides=overrides)
     real_align = frontends.align
