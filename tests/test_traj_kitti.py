@@ -9,6 +9,7 @@ import pytest
 
 from rigidbench.estimators.geometry import homogeneous, rotation_about
 from rigidbench.experiments import datasets
+from rigidbench.experiments.trajectories import io
 from rigidbench.experiments.trajectories.kitti import KittiDriftError, kitti_drift
 from rigidbench.experiments.trajectories.registration_metrics import InvalidPoseError
 
@@ -17,10 +18,7 @@ def _kitti(name: str) -> np.ndarray:
     path = datasets.data_dir() / "trajectories" / name
     if not path.is_file():
         pytest.skip(f"the shared trajectories are absent: no {path} (see ../shared/data/README.md, trajectories/)")
-    rows = np.loadtxt(path).reshape(-1, 3, 4)
-    poses = np.tile(np.eye(4), (len(rows), 1, 1))
-    poses[:, :3] = rows
-    return poses
+    return io.read_kitti(path).poses
 
 
 def _devkit_by_hand(poses_gt, poses_result, to_degrees=180 / math.pi):

@@ -17,6 +17,7 @@ from typing import Literal
 
 import numpy as np
 
+from .errors import TrajectoryError
 from .registration_metrics import InvalidPoseError, check_poses
 
 SEGMENT_LENGTHS_M = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
@@ -116,7 +117,7 @@ def kitti_drift(
     compat="kiss-icp" is kiss_icp.metrics.sequence_error: the same in double but with 3.14 for pi.
     """
     if compat not in DEGREES_PER_RADIAN:
-        raise ValueError(f"unknown compat {compat!r}: choose one of {', '.join(DEGREES_PER_RADIAN)}")
+        raise TrajectoryError(f"unknown compat {compat!r}: choose one of {', '.join(DEGREES_PER_RADIAN)}")
     reference = check_poses(reference_poses, "reference")
     estimate = check_poses(estimated_poses, "estimate")
     if reference.ndim != 3 or estimate.ndim != 3:

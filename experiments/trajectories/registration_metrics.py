@@ -120,7 +120,7 @@ def registration_recall(estimates, truths, preset: str | tuple[float, float] = "
     (degrees, metres)."""
     if isinstance(preset, str):
         if preset not in PRESETS:
-            raise ValueError(f"unknown recall preset {preset!r}: choose one of {', '.join(PRESETS)} or (deg, m)")
+            raise TrajectoryError(f"unknown recall preset {preset!r}: choose one of {', '.join(PRESETS)} or (deg, m)")
         rotation_deg, translation_m = PRESETS[preset].rotation_deg, PRESETS[preset].translation_m
     else:
         rotation_deg, translation_m = preset

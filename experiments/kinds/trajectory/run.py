@@ -11,6 +11,7 @@ evo's own readers, `sync.associate_trajectories`, `PosePath3D.align`/`align_orig
 (evo/core/metrics.py:409), so the report can say to how many digits every aligner reproduces it.
 """
 
+import functools
 import math
 import statistics
 import time
@@ -55,37 +56,34 @@ def _paths(pair: Pair, data_dir: Path | str | None) -> tuple[Path, Path, Path | 
     return folder / pair.reference, folder / pair.estimate, folder / pair.times if pair.times else None
 
 
-_PAIRED: dict[tuple, tuple[Trajectory, Trajectory]] = {}
-
-
 def _paired(experiment: Experiment, pair: Pair, data_dir) -> tuple[Trajectory, Trajectory]:
-    """The pair read and paired once per process for all its cells (the cells of a pair run one after another)."""
-    key = (experiment.digest, pair.name, str(datasets.data_dir(data_dir)))
-    if key not in _PAIRED:
-        _PAIRED.clear()
-        reference, estimate, times = _paths(pair, data_dir)
-        _PAIRED[key] = files.paired(reference, estimate, pair.format, times, experiment.settings.trajectories.max_diff)
-    return _PAIRED[key]
+    """The pair read and paired pose by pose (once per process for all its cells: `_read_pair`)."""
+    return _read_pair(*_paths(pair, data_dir), pair.format, experiment.settings.trajectories.max_diff)
 
 
-_EVO: dict[tuple, float] = {}
+@functools.lru_cache(maxsize=1)  # the cells of a pair run one after another
+def _read_pair(
+    reference: Path, estimate: Path, times: Path | None, format: str, max_diff: float
+) -> tuple[Trajectory, Trajectory]:
+    return files.paired(reference, estimate, format, times, max_diff)
 
 
 def evo_rmse(experiment: Experiment, pair: Pair, mode: str, data_dir) -> float:
     """evo 1.38.1's APE rmse of the translation part for the pair in `mode`, as `evo_ape` computes it (with
     `--align`, `--correct_scale`, `--align_origin` as the mode asks); NaN when evo does not import. Once per
     pair and mode in a process."""
-    key = (experiment.digest, pair.name, mode, str(datasets.data_dir(data_dir)))
-    if key in _EVO:
-        return _EVO[key]
+    return _evo_rmse(*_paths(pair, data_dir), pair.format, experiment.settings.trajectories.max_diff, mode)
+
+
+@functools.lru_cache(maxsize=1)  # the cells of a pair and mode run one after another
+def _evo_rmse(reference_path: Path, estimate_path: Path, times: Path | None, format: str, max_diff: float, mode: str):
     try:  # evo is in the locked environment, but it is a peer's package: its absence leaves the column empty
         from evo.core import metrics, sync
         from evo.core.trajectory import PoseTrajectory3D
         from evo.tools import file_interface
     except ImportError:
         return float("nan")
-    reference_path, estimate_path, times = _paths(pair, data_dir)
-    if pair.format == "kitti":
+    if format == "kitti":
         reference, estimate = (file_interface.read_kitti_poses_file(p) for p in (reference_path, estimate_path))
         if times is not None:  # evo's KITTI reader has no times: the timed trajectories are built from its poses
             stamps = np.loadtxt(times, ndmin=1)
@@ -95,18 +93,14 @@ def evo_rmse(experiment: Experiment, pair: Pair, mode: str, data_dir) -> float:
     else:
         reference, estimate = (file_interface.read_tum_trajectory_file(p) for p in (reference_path, estimate_path))
     if isinstance(reference, PoseTrajectory3D):
-        reference, estimate = sync.associate_trajectories(
-            reference, estimate, max_diff=experiment.settings.trajectories.max_diff
-        )
+        reference, estimate = sync.associate_trajectories(reference, estimate, max_diff=max_diff)
     if mode == "origin":
         estimate.align_origin(reference)
     elif mode != "none":
         estimate.align(reference, correct_scale=mode == "sim3", correct_only_scale=mode == "scale")
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((reference, estimate))
-    _EVO.clear()
-    _EVO[key] = float(ape.get_statistic(metrics.StatisticsType.rmse))
-    return _EVO[key]
+    return float(ape.get_statistic(metrics.StatisticsType.rmse))
 
 
 def aligner_seconds(name: str, model: np.ndarray, measured: np.ndarray, repeats: int) -> float:
